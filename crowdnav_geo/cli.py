@@ -1,0 +1,50 @@
+"""The ``crowdgeo`` command.
+
+Each command group lives beside the code it drives (``crowdnav_geo/<part>/cli.py``) and exposes
+``add_parser(subparsers)``; handlers import their heavy dependencies only when they run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from crowdnav_geo._version import __version__
+from crowdnav_geo.errors import CrowdGeoError
+
+#: Modules that contribute sub-commands, in the order ``--help`` lists them.
+COMMAND_MODULES: tuple[str, ...] = (
+    "crowdnav_geo.demo_cli",
+    "crowdnav_geo.data.cli",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the ``crowdgeo`` argument parser with every command group attached."""
+    parser = argparse.ArgumentParser(
+        prog="crowdgeo",
+        description="Crowd navigation: simulate crowds, forecast pedestrians, train and test robots.",
+    )
+    parser.add_argument("--version", action="version", version=f"crowdgeo {__version__}")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for module_name in COMMAND_MODULES:
+        importlib.import_module(module_name).add_parser(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``crowdgeo`` with ``argv`` (default: ``sys.argv[1:]``) and return the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        code = args.func(args)
+    except CrowdGeoError as error:
+        print(f"crowdgeo: error: {error}", file=sys.stderr)
+        return 2
+    return int(code or 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
