@@ -25,7 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     """Return the ``crowdgeo`` argument parser with every command group attached."""
     parser = argparse.ArgumentParser(
         prog="crowdgeo",
-        description="Crowd navigation: simulate crowds, forecast pedestrians, train and test robots.",
+        description="Crowd navigation: simulate crowds, forecast pedestrians, train robots.",
     )
     parser.add_argument("--version", action="version", version=f"crowdgeo {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)

@@ -64,7 +64,8 @@ def _coerce(value: Any, annotation: Any, where: str) -> Any:
         if origin is tuple and args and args[-1] is not Ellipsis:
             if len(args) != len(value):
                 raise ConfigError(f"{where}: expected {len(args)} items, got {len(value)}")
-            items = [_coerce(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args))]
+            pairs = enumerate(zip(value, args, strict=True))
+            items = [_coerce(v, a, f"{where}[{i}]") for i, (v, a) in pairs]
         else:
             item_type = args[0] if args else Any
             items = [_coerce(v, item_type, f"{where}[{i}]") for i, v in enumerate(value)]

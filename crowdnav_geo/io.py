@@ -15,7 +15,7 @@ from typing import Any
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it onto ``path`` if the block succeeds.
 
-    The temporary file is removed if the block raises, so an interrupted write leaves nothing behind.
+    The temporary file is removed if the block raises: an interrupted write leaves nothing behind.
 
     Args:
         path: Final destination. Its parent folder is created if missing.
