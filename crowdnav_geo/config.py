@@ -110,7 +110,7 @@ def apply_overrides(base: T, overrides: Mapping[str, Any] | None, *, where: str 
     if not dataclasses.is_dataclass(base) or isinstance(base, type):
         raise TypeError("apply_overrides expects a dataclass instance")
     if overrides is None:
-        return dataclasses.replace(base)  # type: ignore[type-var]
+        return dataclasses.replace(base)
     if not isinstance(overrides, Mapping):
         raise ConfigError(f"{where}: expected a dict of overrides, got {type(overrides).__name__}")
     hints = _field_types(type(base))
@@ -128,7 +128,7 @@ def apply_overrides(base: T, overrides: Mapping[str, Any] | None, *, where: str 
         else:
             changes[key] = _coerce(value, hints[key], f"{where}.{key}")
     try:
-        return dataclasses.replace(base, **changes)  # type: ignore[type-var]
+        return dataclasses.replace(base, **changes)
     except (ValueError, TypeError) as error:
         if isinstance(error, ConfigError):
             raise

@@ -6,7 +6,7 @@ import argparse
 import json
 
 
-def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
     """Attach the ``data`` command group."""
     data = subparsers.add_parser("data", help="download and inspect the ETH/UCY datasets")
     commands = data.add_subparsers(dest="data_command", metavar="SUBCOMMAND", required=True)
