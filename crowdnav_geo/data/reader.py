@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -48,6 +49,25 @@ def _parse_int_id(text: str, what: str, where: str) -> int:
     return int(value)
 
 
+def _fast_rows(file: Path) -> np.ndarray | None:
+    """Parse with numpy; None if anything looks wrong (the careful reader then names the line)."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # an empty file: reported below
+            rows = np.loadtxt(file, dtype=np.float64, ndmin=2)
+    except ValueError:
+        return None
+    if rows.shape[0] == 0 or rows.shape[1] != 4 or not np.isfinite(rows).all():
+        return None
+    ids = rows[:, :2]
+    if (ids != np.round(ids)).any():
+        return None
+    pairs = ids.astype(np.int64)
+    if len(np.unique(pairs, axis=0)) != len(pairs):
+        return None
+    return rows
+
+
 def read_trajectories(path: str | os.PathLike[str]) -> Trajectories:
     """Read and validate one ETH/UCY file.
 
@@ -65,6 +85,9 @@ def read_trajectories(path: str | os.PathLike[str]) -> Trajectories:
     file = Path(path)
     if not file.is_file():
         raise DatasetNotFoundError(f"trajectory file {file} does not exist")
+    rows = _fast_rows(file)
+    if rows is not None:
+        return _sorted(rows[:, 0].astype(np.int64), rows[:, 1].astype(np.int64), rows[:, 2:], file)
     frames: list[int] = []
     peds: list[int] = []
     xy: list[tuple[float, float]] = []
@@ -99,12 +122,14 @@ def read_trajectories(path: str | os.PathLike[str]) -> Trajectories:
             xy.append((x, y))
     if not frames:
         raise DatasetError(f"{file}: the file holds no trajectory rows")
-    frame_arr = np.asarray(frames, dtype=np.int64)
-    ped_arr = np.asarray(peds, dtype=np.int64)
-    order = np.lexsort((ped_arr, frame_arr))
-    return Trajectories(
-        frames=frame_arr[order],
-        peds=ped_arr[order],
-        xy=np.asarray(xy, dtype=np.float64)[order],
-        path=file,
+    return _sorted(
+        np.asarray(frames, dtype=np.int64),
+        np.asarray(peds, dtype=np.int64),
+        np.asarray(xy, dtype=np.float64),
+        file,
     )
+
+
+def _sorted(frames: np.ndarray, peds: np.ndarray, xy: np.ndarray, file: Path) -> Trajectories:
+    order = np.lexsort((peds, frames))
+    return Trajectories(frames=frames[order], peds=peds[order], xy=xy[order], path=file)

@@ -1,0 +1,112 @@
+"""Time building the windows of all 5 leave-one-out splits x 3 parts, with peak memory.
+
+Side by side, in the same run, a per-window, per-pedestrian loop that follows the reference
+preprocessing's structure (without its graph building) on the test parts, for a ratio.
+
+    python benchmarks/data_windows.py [--root DIR] [--out docs/results]
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+
+from crowdnav_geo.data import load_windows, read_trajectories, recording_path, split_recordings
+from crowdnav_geo.data.recordings import SCENES, SPLIT_PARTS
+from crowdnav_geo.io import atomic_write_json, atomic_write_text
+
+
+def loop_windows(xy_rows: np.ndarray, seq_len: int = 20) -> int:
+    """Count windows the reference way: one window, then one pedestrian, at a time."""
+    frames = np.unique(xy_rows[:, 0])
+    per_frame = [xy_rows[xy_rows[:, 0] == f] for f in frames]
+    kept = 0
+    for start in range(len(frames) - seq_len + 1):
+        chunk = np.concatenate(per_frame[start : start + seq_len])
+        full = 0
+        for ped in np.unique(chunk[:, 1]):
+            if (chunk[:, 1] == ped).sum() == seq_len:
+                full += 1
+        kept += full >= 2
+    return kept
+
+
+def build_all(root: str | None) -> dict[str, int]:
+    return {
+        f"{scene}/{part}": len(load_windows(scene, part, root))
+        for scene in SCENES
+        for part in SPLIT_PARTS
+    }
+
+
+def time_ours(root: str | None) -> tuple[float, float, dict[str, int]]:
+    """Wall time of one pass (untraced), then peak traced memory of a second pass."""
+    start = time.perf_counter()
+    counts = build_all(root)
+    seconds = time.perf_counter() - start
+    tracemalloc.start()
+    build_all(root)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return seconds, peak / 2**20, counts
+
+
+def time_loop(root: str | None) -> tuple[float, float]:
+    """Loop baseline vs ours on the five test parts only (the loop is slow)."""
+    files = [recording_path(r, p, root) for s in SCENES for r, p in split_recordings(s, "test")]
+    start = time.perf_counter()
+    for file in files:
+        traj = read_trajectories(file)
+        rows = np.column_stack([traj.frames, traj.peds, traj.xy])
+        loop_windows(rows)
+    loop_s = time.perf_counter() - start
+    start = time.perf_counter()
+    for scene in SCENES:
+        load_windows(scene, "test", root)
+    ours_s = time.perf_counter() - start
+    return loop_s, ours_s
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--root", default=None)
+    parser.add_argument("--out", default="docs/results")
+    args = parser.parse_args()
+    seconds, peak_mib, counts = time_ours(args.root)
+    loop_s, ours_test_s = time_loop(args.root)
+    rss_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    result = {
+        "all_15_parts_s": round(seconds, 3),
+        "peak_traced_mib": round(peak_mib, 1),
+        "max_rss_mib": round(rss_mib, 1),
+        "target_s": 10.0,
+        "test_parts_loop_s": round(loop_s, 3),
+        "test_parts_ours_s": round(ours_test_s, 3),
+        "loop_over_ours": round(loop_s / ours_test_s, 1),
+        "reference_eth_train_with_graphs_s": 437,
+        "windows": counts,
+    }
+    table = "\n".join(
+        [
+            "| benchmark | ours | reference-style loop | ratio | target |",
+            "|---|---|---|---|---|",
+            f"| windows, all 5 splits x 3 parts | {seconds:.2f} s (peak {peak_mib:.0f} MiB "
+            f"traced, {rss_mib:.0f} MiB RSS) | reference: 437 s for eth train alone, with graphs "
+            f"(PAPER.md) | - | <= 10 s |",
+            f"| windows, the 5 test parts | {ours_test_s:.2f} s | {loop_s:.2f} s "
+            f"| {loop_s / ours_test_s:.0f}x | - |",
+        ]
+    )
+    print(table)
+    out = Path(args.out)
+    atomic_write_json(out / "data_windows.json", result)
+    atomic_write_text(out / "data_windows.md", "# Data windows benchmark\n\n" + table + "\n")
+
+
+if __name__ == "__main__":
+    main()
