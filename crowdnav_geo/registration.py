@@ -1,7 +1,7 @@
 """Gymnasium registration of every crowdnav-geo environment id.
 
-Each id is registered once, at ``import crowdnav_geo``; a second call is a no-op. The entry points are
-strings, so registering imports neither torch nor pymunk.
+Each id is registered once, at ``import crowdnav_geo``; a second call is a no-op. The entry points
+are strings, so registering imports neither torch nor pymunk.
 """
 
 from __future__ import annotations
@@ -11,7 +11,12 @@ from typing import Any
 import gymnasium as gym
 
 #: id -> (entry point, default kwargs). Ids are added by ``crowdnav_geo.envs`` as environments land.
-ENV_SPECS: dict[str, tuple[str, dict[str, Any]]] = {}
+ENV_SPECS: dict[str, tuple[str, dict[str, Any]]] = {
+    "CrowdGeo-v0": ("crowdnav_geo.envs.crowd_env:CrowdGeoEnv", {"preset": "circle_crossing"}),
+    "CrowdGeo-Corridor-v0": ("crowdnav_geo.envs.crowd_env:CrowdGeoEnv", {"preset": "corridor"}),
+    "CrowdGeo-Doorway-v0": ("crowdnav_geo.envs.crowd_env:CrowdGeoEnv", {"preset": "doorway"}),
+    "CrowdGeo-Replay-v0": ("crowdnav_geo.envs.crowd_env:CrowdGeoEnv", {"preset": "replay"}),
+}
 
 
 def register_envs() -> None:

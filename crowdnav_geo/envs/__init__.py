@@ -1,0 +1,45 @@
+"""Gymnasium and PettingZoo environments of crowdnav-geo.
+
+``import crowdnav_geo`` registers the ids; ``gym.make("CrowdGeo-v0")`` builds
+:class:`CrowdGeoEnv`. Observation and action types are pluggable by name (see
+:mod:`crowdnav_geo.envs.observation` and :mod:`crowdnav_geo.envs.action`).
+"""
+
+from crowdnav_geo.envs.action import ACTION_TYPES, ActionType, InvalidActionError, register_action
+from crowdnav_geo.envs.config import (
+    PRESETS,
+    EnvConfig,
+    env_config_from_file,
+    load_env_config,
+    make_env_config,
+)
+from crowdnav_geo.envs.crowd_env import CrowdGeoEnv
+from crowdnav_geo.envs.metrics import EpisodeMetrics, aggregate_episodes, metrics_table
+from crowdnav_geo.envs.observation import (
+    OBSERVATION_TYPES,
+    CrowdObservation,
+    ObservationType,
+    register_observation,
+)
+from crowdnav_geo.envs.wrappers import FlattenCrowdObservation
+
+__all__ = [
+    "ACTION_TYPES",
+    "OBSERVATION_TYPES",
+    "PRESETS",
+    "ActionType",
+    "CrowdGeoEnv",
+    "CrowdObservation",
+    "EnvConfig",
+    "EpisodeMetrics",
+    "FlattenCrowdObservation",
+    "InvalidActionError",
+    "ObservationType",
+    "aggregate_episodes",
+    "env_config_from_file",
+    "load_env_config",
+    "make_env_config",
+    "metrics_table",
+    "register_action",
+    "register_observation",
+]

@@ -1,0 +1,162 @@
+"""Action types, chosen by name through ``config.action.type``.
+
+Each turns a policy's action into the robot's velocity command [m/s] for one control step.
+Continuous actions are ``Box(-1, 1)`` and are scaled to the preferred speed here; an action outside
+the box is clipped to it (and holonomic ones then to the unit disc), never rejected. A NaN or inf
+action raises :class:`InvalidActionError`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from crowdnav_geo.envs.config import EnvConfig
+from crowdnav_geo.errors import ConfigError, CrowdGeoError
+
+
+class InvalidActionError(CrowdGeoError, ValueError):
+    """An action that is NaN/inf or has the wrong shape."""
+
+
+class ActionType:
+    """Base class: a fixed space and a map from actions to velocity commands."""
+
+    def __init__(self, config: EnvConfig) -> None:
+        self.config = config
+        self.speed = config.robot.preferred_speed
+
+    def space(self) -> spaces.Space[Any]:
+        """The action space."""
+        raise NotImplementedError
+
+    def velocity(self, action: Any, heading: float) -> tuple[float, float, float]:
+        """Map ``action`` to ``(vx, vy, new_heading)`` [m/s, m/s, rad]."""
+        raise NotImplementedError
+
+
+ACTION_TYPES: dict[str, type[ActionType]] = {}
+
+
+def register_action(name: str) -> Callable[[type[ActionType]], type[ActionType]]:
+    """Class decorator adding an action type to :data:`ACTION_TYPES` under ``name``."""
+
+    def decorate(cls: type[ActionType]) -> type[ActionType]:
+        ACTION_TYPES[name] = cls
+        return cls
+
+    return decorate
+
+
+def make_action_type(config: EnvConfig) -> ActionType:
+    """The action type named by ``config.action.type``."""
+    name = config.action.type
+    if name not in ACTION_TYPES:
+        raise ConfigError(
+            f"action.type: unknown type {name!r}; valid: {', '.join(sorted(ACTION_TYPES))}"
+        )
+    return ACTION_TYPES[name](config)
+
+
+def _two_floats(action: Any) -> tuple[float, float]:
+    array = np.asarray(action, dtype=np.float64)
+    if array.shape != (2,):
+        raise InvalidActionError(f"action must have shape (2,), got shape {array.shape}")
+    a0, a1 = float(array[0]), float(array[1])
+    if not (math.isfinite(a0) and math.isfinite(a1)):
+        raise InvalidActionError(f"action must be finite, got {array.tolist()}")
+    return a0, a1
+
+
+def _heading_of(vx: float, vy: float, heading: float) -> float:
+    return math.atan2(vy, vx) if vx * vx + vy * vy > 1e-12 else heading
+
+
+@register_action("holonomic")
+class HolonomicAction(ActionType):
+    """``Box(-1, 1, (2,))``: the velocity divided by the preferred speed, in world axes.
+
+    The action is clipped to [-1, 1] per component and then to the unit disc, so the speed never
+    exceeds the preferred speed. The heading follows the direction of motion.
+    """
+
+    def space(self) -> spaces.Box:
+        """``Box(-1, 1, (2,), float32)``."""
+        return spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+    def velocity(self, action: Any, heading: float) -> tuple[float, float, float]:
+        """Clip, scale by the preferred speed, and keep the heading when standing still."""
+        a0, a1 = _two_floats(action)
+        a0 = min(1.0, max(-1.0, a0))
+        a1 = min(1.0, max(-1.0, a1))
+        norm = math.hypot(a0, a1)
+        if norm > 1.0:
+            a0, a1 = a0 / norm, a1 / norm
+        vx, vy = a0 * self.speed, a1 * self.speed
+        return vx, vy, _heading_of(vx, vy, heading)
+
+
+@register_action("unicycle")
+class UnicycleAction(ActionType):
+    """``Box(-1, 1, (2,))``: [speed, turn].
+
+    ``speed`` in [-1, 1] maps to [0, preferred speed]; ``turn`` in [-1, 1] maps to a heading
+    change of ``turn * max_turn_rate * dt`` applied before moving. Components are clipped to
+    [-1, 1].
+    """
+
+    def space(self) -> spaces.Box:
+        """``Box(-1, 1, (2,), float32)``."""
+        return spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+    def velocity(self, action: Any, heading: float) -> tuple[float, float, float]:
+        """Turn, then drive along the new heading."""
+        a0, a1 = _two_floats(action)
+        speed = (min(1.0, max(-1.0, a0)) + 1.0) * 0.5 * self.speed
+        turn = min(1.0, max(-1.0, a1)) * self.config.robot.max_turn_rate * self.config.dt
+        heading = math.remainder(heading + turn, math.tau)
+        return speed * math.cos(heading), speed * math.sin(heading), heading
+
+
+@register_action("discrete")
+class DiscreteAction(ActionType):
+    """``Discrete(1 + num_speeds * num_headings)``: 0 stops; the rest are (speed, heading) pairs.
+
+    Speeds are spaced exponentially up to the preferred speed, ``(e^(i/S) - 1) / (e - 1)`` for
+    i = 1..S, and headings evenly over the circle in world axes (CrowdNav's action set for S = 5,
+    16 headings). Index ``1 + i * num_headings + j`` is speed i, heading j.
+    """
+
+    def __init__(self, config: EnvConfig) -> None:
+        super().__init__(config)
+        s, h = config.action.num_speeds, config.action.num_headings
+        speeds = (np.exp(np.arange(1, s + 1) / s) - 1.0) / (math.e - 1.0) * self.speed
+        angles = np.arange(h) * (math.tau / h)
+        table = np.zeros((1 + s * h, 2))
+        table[1:, 0] = (speeds[:, None] * np.cos(angles)[None, :]).ravel()
+        table[1:, 1] = (speeds[:, None] * np.sin(angles)[None, :]).ravel()
+        self.velocities = table
+
+    def space(self) -> spaces.Discrete:
+        """``Discrete(1 + num_speeds * num_headings)``."""
+        return spaces.Discrete(self.velocities.shape[0])
+
+    def velocity(self, action: Any, heading: float) -> tuple[float, float, float]:
+        """Look the index up in the action table."""
+        array = np.asarray(action)
+        if array.shape not in ((), (1,)) or not np.issubdtype(array.dtype, np.integer):
+            raise InvalidActionError(
+                f"discrete action must be one integer in [0, {self.velocities.shape[0] - 1}], "
+                f"got {action!r}"
+            )
+        index = int(array.reshape(-1)[0])
+        if not 0 <= index < self.velocities.shape[0]:
+            raise InvalidActionError(
+                f"discrete action {index} is out of range [0, {self.velocities.shape[0] - 1}]"
+            )
+        vx, vy = self.velocities[index]
+        return float(vx), float(vy), _heading_of(float(vx), float(vy), heading)

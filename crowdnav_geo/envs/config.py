@@ -1,0 +1,242 @@
+"""Typed configuration of :class:`~crowdnav_geo.envs.crowd_env.CrowdGeoEnv`.
+
+Every field states its unit. Users override any of them with a plain nested dict, through
+``gym.make(env_id, config={...})`` or ``env.reset(options={"config": {...}})``; an unknown key
+raises :class:`~crowdnav_geo.errors.ConfigError` naming it (see
+:func:`crowdnav_geo.config.apply_overrides`).
+
+Example:
+    >>> cfg = make_env_config("circle_crossing", {"num_humans": 5, "reward": {"success": 5.0}})
+    >>> cfg.num_humans, cfg.reward.success
+    (5, 5.0)
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from crowdnav_geo.config import apply_overrides
+from crowdnav_geo.errors import ConfigError
+
+#: The forecaster's frame period: 12 future steps of 0.4 s = 4.8 s (ETH/UCY annotation rate).
+FORECAST_FRAME_PERIOD_S = 0.4
+#: Observed and predicted frames of every forecaster.
+OBS_FRAMES = 8
+PRED_FRAMES = 12
+
+
+@dataclass
+class RobotConfig:
+    """The robot: a disc that follows the commanded velocity."""
+
+    radius: float = 0.3  # [m]
+    preferred_speed: float = 1.0  # [m/s] the action's full scale
+    max_turn_rate: float = 1.5707963267948966  # [rad/s] unicycle actions only
+
+    def __post_init__(self) -> None:
+        if self.radius <= 0.0:
+            raise ConfigError(f"robot.radius must be > 0 m, got {self.radius}")
+        if self.preferred_speed <= 0.0:
+            raise ConfigError(f"robot.preferred_speed must be > 0 m/s, got {self.preferred_speed}")
+        if self.max_turn_rate <= 0.0:
+            raise ConfigError(f"robot.max_turn_rate must be > 0 rad/s, got {self.max_turn_rate}")
+
+
+@dataclass
+class ObservationConfig:
+    """Which observation type, and how many humans it shows."""
+
+    type: str = "crowd"  # a name in crowdnav_geo.envs.observation.OBSERVATION_TYPES
+    max_humans: int = 10  # K nearest humans shown, nearest first, zero-padded
+    range: float = 20.0  # [m] relative positions are clipped to [-range, range]
+    max_speed: float = 5.0  # [m/s] velocities are clipped to [-max_speed, max_speed]
+
+    def __post_init__(self) -> None:
+        if self.max_humans < 1:
+            raise ConfigError(f"observation.max_humans must be >= 1, got {self.max_humans}")
+        if self.range <= 0.0 or self.max_speed <= 0.0:
+            raise ConfigError("observation.range and observation.max_speed must be > 0")
+
+
+@dataclass
+class ActionConfig:
+    """Which action type. ``holonomic`` is ``Box(-1, 1, (2,))`` = velocity / preferred speed."""
+
+    type: str = "holonomic"  # a name in crowdnav_geo.envs.action.ACTION_TYPES
+    num_speeds: int = 5  # discrete only: speeds (exponentially spaced up to preferred speed)
+    num_headings: int = 16  # discrete only: headings evenly spaced over the circle
+
+    def __post_init__(self) -> None:
+        if self.num_speeds < 1 or self.num_headings < 1:
+            raise ConfigError("action.num_speeds and action.num_headings must be >= 1")
+
+
+@dataclass
+class RewardConfig:
+    """Weights of the named reward terms; the reward is ``sum(weight * term)``.
+
+    The raw terms, reported every step in ``info["rewards"]``, are:
+
+    - ``success``: 1 on the step the goal is reached.
+    - ``collision``: -1 on a collision with a human or a wall.
+    - ``discomfort``: ``-(threshold - clearance) * dt`` when the clearance to the nearest human is
+      under ``discomfort_distance`` [m s] (CrowdNav's discomfort penalty).
+    - ``progress``: reduction of the distance to the goal during the step [m] (potential shaping).
+    - ``intrusion``: ``-max_k 2^-(k+1)`` over humans and forecast steps k = 0..11 where the robot's
+      position lies inside the human's disc at its predicted position (CrowdNav++'s prediction
+      penalty); 0 without intrusion.
+    - ``time``: -1 every step.
+    """
+
+    success: float = 10.0
+    collision: float = 20.0
+    discomfort: float = 10.0
+    progress: float = 2.0
+    intrusion: float = 5.0
+    time: float = 0.01
+    discomfort_distance: float = 0.2  # [m] surface-to-surface clearance that counts as discomfort
+
+    def __post_init__(self) -> None:
+        if self.discomfort_distance < 0.0:
+            raise ConfigError(
+                f"reward.discomfort_distance must be >= 0 m, got {self.discomfort_distance}"
+            )
+
+
+@dataclass
+class ForecastConfig:
+    """Which forecaster predicts the humans' next 12 frames (0.4 s apart)."""
+
+    name: str = "gnn"  # "gnn", "constant_velocity", "linear", "oracle" or "none"
+    num_samples: int = 0  # > 0: also score best-of-K ADE/FDE with K samples (GNN only)
+
+    def __post_init__(self) -> None:
+        if self.num_samples < 0:
+            raise ConfigError(f"forecast.num_samples must be >= 0, got {self.num_samples}")
+
+
+@dataclass
+class EnvConfig:
+    """Everything that defines one CrowdGeo episode.
+
+    ``crowd`` holds extra keys passed to :class:`crowdnav_geo.crowd.CrowdConfig` (for instance a
+    recording for replay, or the social-force constants); they are checked against it when the
+    environment is built, and an unknown key there is an error too.
+    """
+
+    scenario: str = "circle_crossing"  # a name in crowdnav_geo.crowd.available_scenarios()
+    num_humans: int = 10
+    dt: float = 0.4  # [s] control step
+    time_limit: float = 25.0  # [s] then the episode is truncated
+    goal_tolerance: float = 0.3  # [m] robot centre to goal distance that counts as success
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    action: ActionConfig = field(default_factory=ActionConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    forecast: ForecastConfig = field(default_factory=ForecastConfig)
+    crowd: dict[str, Any] = field(default_factory=dict)
+    trail_frames: int = 8  # rendering only: past positions drawn per pedestrian
+
+    def __post_init__(self) -> None:
+        if self.num_humans < 0:
+            raise ConfigError(f"num_humans must be >= 0, got {self.num_humans}")
+        if self.dt <= 0.0:
+            raise ConfigError(f"dt must be > 0 s, got {self.dt}")
+        if self.time_limit <= 0.0:
+            raise ConfigError(f"time_limit must be > 0 s, got {self.time_limit}")
+        if self.goal_tolerance <= 0.0:
+            raise ConfigError(f"goal_tolerance must be > 0 m, got {self.goal_tolerance}")
+        ratio = FORECAST_FRAME_PERIOD_S / self.dt
+        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+            raise ConfigError(
+                f"dt = {self.dt} s must divide the forecaster frame period "
+                f"{FORECAST_FRAME_PERIOD_S} s (e.g. 0.4, 0.2, 0.1)"
+            )
+
+    @property
+    def steps_per_frame(self) -> int:
+        """Control steps per forecaster frame (1 at the default 0.4 s)."""
+        return round(FORECAST_FRAME_PERIOD_S / self.dt)
+
+    @property
+    def max_steps(self) -> int:
+        """Control steps before the episode is truncated."""
+        return max(1, round(self.time_limit / self.dt))
+
+
+#: Built-in presets (code, not files, so a wheel works without a checkout). Ids map to these.
+PRESETS: dict[str, dict[str, Any]] = {
+    "circle_crossing": {"scenario": "circle_crossing", "num_humans": 10},
+    "corridor": {"scenario": "corridor", "num_humans": 10, "time_limit": 30.0},
+    "doorway": {"scenario": "doorway", "num_humans": 8, "time_limit": 30.0},
+    "replay": {"scenario": "replay_zara1", "time_limit": 30.0},
+}
+
+
+def make_env_config(
+    preset: str = "circle_crossing", overrides: Mapping[str, Any] | None = None
+) -> EnvConfig:
+    """Build an :class:`EnvConfig` from a preset name and a dict of overrides.
+
+    Args:
+        preset: A key of :data:`PRESETS`.
+        overrides: Nested dict of field -> value applied on top of the preset.
+
+    Raises:
+        ConfigError: Unknown preset, unknown key, or an impossible value.
+    """
+    if preset not in PRESETS:
+        raise ConfigError(f"unknown preset {preset!r}; valid presets: {', '.join(sorted(PRESETS))}")
+    config = apply_overrides(EnvConfig(), PRESETS[preset])
+    if overrides:
+        config = apply_overrides(config, _merge_crowd(config, overrides))
+    return config
+
+
+def _merge_crowd(config: EnvConfig, overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """Merge a ``crowd`` override into the existing crowd dict instead of replacing it."""
+    merged = dict(overrides)
+    if isinstance(merged.get("crowd"), Mapping):
+        merged["crowd"] = {**config.crowd, **merged["crowd"]}
+    return merged
+
+
+def update_env_config(config: EnvConfig, overrides: Mapping[str, Any] | None) -> EnvConfig:
+    """Return ``config`` with ``overrides`` applied (``crowd`` keys are merged)."""
+    if not overrides:
+        return config
+    return apply_overrides(config, _merge_crowd(config, overrides))
+
+
+def load_env_config(path: str | Path) -> dict[str, Any]:
+    """Read a scenario TOML file (see the top-level ``envs/`` folder) into an overrides dict.
+
+    The file may name a ``preset`` at top level; the rest are :class:`EnvConfig` overrides.
+
+    Raises:
+        ConfigError: The file is missing or is not valid TOML (the message names file and line).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError as error:
+        raise ConfigError(f"{path}: scenario file not found") from error
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ConfigError(f"{path}: invalid TOML: {error}") from error
+    return data
+
+
+def env_config_from_file(path: str | Path) -> EnvConfig:
+    """Build an :class:`EnvConfig` from a scenario TOML file; keys are checked as for dicts."""
+    data = load_env_config(path)
+    preset = data.pop("preset", "circle_crossing")
+    try:
+        return make_env_config(str(preset), data)
+    except ConfigError as error:
+        raise ConfigError(f"{path}: {error}") from error

@@ -1,0 +1,385 @@
+"""``CrowdGeo-v0``: a robot crossing a pymunk crowd, with forecasts in the observation."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from crowdnav_geo.config import apply_overrides, config_to_dict
+from crowdnav_geo.envs.action import make_action_type
+from crowdnav_geo.envs.config import (
+    FORECAST_FRAME_PERIOD_S,
+    PRED_FRAMES,
+    EnvConfig,
+    make_env_config,
+    update_env_config,
+)
+from crowdnav_geo.envs.forecasting import (
+    ENV_FORECASTERS,
+    HumanForecast,
+    fill_history,
+    library_forecaster,
+    oracle_forecast,
+    predict_batch,
+)
+from crowdnav_geo.envs.metrics import EpisodeMetrics
+from crowdnav_geo.envs.observation import Observation, make_observation_type
+from crowdnav_geo.envs.reward import reward_terms, total_reward
+from crowdnav_geo.envs.state import CrowdState
+from crowdnav_geo.errors import ConfigError
+
+#: Config sections whose change would change the spaces; they cannot change at reset.
+SPACE_KEYS = ("observation", "action")
+ROBOT_COLLISIONS = frozenset({"robot-human", "robot-wall"})
+
+
+class CrowdGeoEnv(gym.Env[Observation, Any]):
+    """A holonomic robot navigating to a goal through a simulated crowd whose futures it is told.
+
+    ## Description
+    One robot (a disc of radius 0.3 m, preferred speed 1 m/s) starts on one side of a scene and must
+    reach its goal through pedestrians driven by the social-force model (or replayed from ETH/UCY).
+    The pymunk world resolves contacts. Every 0.4 s (the forecaster frame period) a trajectory
+    forecaster (the shipped GNN by default) predicts each pedestrian's next 12 frames (4.8 s) from
+    the last 8 frames; the forecast is part of the observation and feeds the intrusion penalty.
+    The default, ``CrowdGeo-v0``, is CrowdNav's circle crossing (radius 4 m) with 10 humans.
+
+    ## Observation Space
+    A flat ``Dict`` of ``Box``es (``observation.type = "crowd"``, see
+    :class:`~crowdnav_geo.envs.observation.CrowdObservation`): ``robot`` [8], ``humans`` [K, 6],
+    ``human_mask`` [K], ``forecasts`` [K, 12, 5], ``forecast_mask`` [K], with K =
+    ``observation.max_humans`` (10) nearest humans by clearance, nearest first, zero-padded.
+    Positions are relative to the robot, in world axes.
+
+    ## Action Space
+    ``holonomic`` (default): ``Box(-1, 1, (2,))``, the velocity over the preferred speed; clipped
+    per component and then to the unit disc. ``unicycle``: ``Box(-1, 1, (2,))`` = (speed, turn).
+    ``discrete``: ``Discrete(81)``, stop plus 5 speeds x 16 headings. A NaN/inf action raises
+    :class:`~crowdnav_geo.envs.action.InvalidActionError`.
+
+    ## Rewards
+    ``sum(weight * term)`` over the terms success, collision, discomfort, progress, intrusion and
+    time (see :class:`~crowdnav_geo.envs.config.RewardConfig`); the raw terms are in
+    ``info["rewards"]``.
+
+    ## Episode End
+    Terminated on success (robot centre within ``goal_tolerance`` = 0.3 m of the goal) or on a
+    pymunk contact of the robot with a human or a wall (collision wins if both happen in one step).
+    Truncated at ``time_limit`` (25 s = 62 steps by default). Stepping again before ``reset`` raises
+    ``gymnasium.error.ResetNeeded``.
+
+    ## Info
+    Every step: ``rewards`` (raw terms), ``is_success``, ``collision``, ``timeout``, ``time`` [s],
+    ``goal_distance`` [m], ``min_clearance`` [m], and running ``path_length``, ``min_separation``,
+    ``discomfort_steps``, ``forecast_ade``, ``forecast_fde``, ``forecasts_scored``. At the end,
+    ``episode_metrics`` (see :class:`~crowdnav_geo.envs.metrics.EpisodeMetrics.summary`).
+
+    ## Arguments
+    ``gym.make("CrowdGeo-v0", config={...}, render_mode=None | "human" | "rgb_array")``. ``config``
+    is a nested dict of :class:`~crowdnav_geo.envs.config.EnvConfig` overrides (an unknown key
+    raises :class:`~crowdnav_geo.errors.ConfigError` naming it); ``reset(options={"config":
+    {...}})`` changes it for the following episodes (except the ``observation``/``action`` sections,
+    which fix the spaces). ``preset`` picks the base config (the registered ids set it).
+
+    ## Version History
+    - v0: first release.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 10}  # noqa: RUF012
+
+    def __init__(
+        self,
+        config: Mapping[str, Any] | None = None,
+        render_mode: str | None = None,
+        preset: str = "circle_crossing",
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ConfigError(
+                f"render_mode: {render_mode!r} is not one of {self.metadata['render_modes']}"
+            )
+        self.render_mode = render_mode
+        self.config: EnvConfig = make_env_config(preset, config)
+        self._observation_type = make_observation_type(self.config)
+        self._action_type = make_action_type(self.config)
+        self.observation_space = self._observation_type.space()
+        self.action_space = self._action_type.space()
+        self.sim: Any = None
+        self._sim_key: Any = None
+        self._build_sim()
+        self._forecaster: Any = None
+        self._load_forecaster()
+        self._renderer: Any = None
+        self._needs_reset = True
+        self._state: CrowdState | None = None
+        self._forecast: HumanForecast | None = None
+
+    # ------------------------------------------------------------------ building
+    def _crowd_overrides(self) -> dict[str, Any]:
+        cfg = self.config
+        return {
+            "scenario": cfg.scenario,
+            "num_humans": cfg.num_humans,
+            "dt": cfg.dt,
+            "frame_period": FORECAST_FRAME_PERIOD_S,
+            "robot_radius": cfg.robot.radius,
+            **cfg.crowd,
+        }
+
+    def _build_sim(self) -> None:
+        from crowdnav_geo.crowd import CrowdConfig, CrowdSimulation
+
+        overrides = self._crowd_overrides()
+        key = repr(sorted(overrides.items()))
+        if key == self._sim_key:
+            return
+        crowd_config = apply_overrides(CrowdConfig(), overrides, where="config.crowd")
+        self.sim = CrowdSimulation(crowd_config)
+        self._sim_key = key
+
+    def _load_forecaster(self) -> None:
+        name = self.config.forecast.name
+        self._forecaster = None if name in ENV_FORECASTERS else library_forecaster(name)
+
+    # ------------------------------------------------------------------ gym API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Observation, dict[str, Any]]:
+        """Start an episode; ``options={"config": {...}}`` overrides the config from now on."""
+        super().reset(seed=seed)
+        if options and "config" in options:
+            self._reconfigure(options["config"])
+        self._begin_episode()
+        self._apply_forecast(self._compute_forecast())
+        return self._observe(), self._reset_info()
+
+    def step(self, action: Any) -> tuple[Observation, float, bool, bool, dict[str, Any]]:
+        """Advance one control step of ``config.dt`` seconds."""
+        self._advance(action)
+        if self._forecast_due:
+            self._apply_forecast(self._compute_forecast())
+        return self._finish_step()
+
+    def render(self) -> np.ndarray | None:
+        """Draw the scene: ``rgb_array`` returns ``uint8 [H, W, 3]``; ``human`` opens a window."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode to gym.make")
+            return None
+        if self._state is None:
+            raise gym.error.ResetNeeded("Cannot call env.render() before calling env.reset()")
+        if self._renderer is None:
+            from crowdnav_geo.rendering import CrowdRenderer
+
+            self._renderer = CrowdRenderer(self.render_mode, fps=self.metadata["render_fps"])
+        frame: np.ndarray | None = self._renderer.render(self.render_scene())
+        return frame
+
+    def close(self) -> None:
+        """Close the render window, if any."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ------------------------------------------------------------------ phases of a step
+    def _reconfigure(self, overrides: Mapping[str, Any]) -> None:
+        if not isinstance(overrides, Mapping):
+            raise ConfigError("options['config'] must be a dict of EnvConfig overrides")
+        for key in SPACE_KEYS:
+            if key in overrides:
+                raise ConfigError(
+                    f"config.{key} fixes the {key} space and cannot change at reset; "
+                    f"pass it to gym.make(..., config={{'{key}': ...}}) instead"
+                )
+        old_forecaster = self.config.forecast.name
+        self.config = update_env_config(self.config, overrides)
+        self._build_sim()
+        if self.config.forecast.name != old_forecaster:
+            self._load_forecaster()
+
+    def _begin_episode(self) -> None:
+        self.sim.reset(self.np_random, num_robots=1)
+        self._steps = 0
+        self._frame_step = 0
+        robot = self.sim.robots
+        dx, dy = robot.goals[0] - robot.positions[0]
+        self._heading = math.atan2(dy, dx)
+        self._state = self._snapshot()
+        self._previous_state: CrowdState = self._state
+        self._metrics = EpisodeMetrics(self.config.reward.discomfort_distance, self.config.dt)
+        self._collision = False
+        self._success = False
+        self._timeout = False
+        self._needs_reset = False
+        self._forecast_due = True
+        self._none_forecast = HumanForecast.empty(self._state.num_humans)
+
+    def _snapshot(self) -> CrowdState:
+        sim, cfg = self.sim, self.config
+        humans, robots = sim.humans, sim.robots
+        return CrowdState.build(
+            robot_position=robots.positions[0],
+            robot_velocity=robots.velocities[0],
+            robot_radius=cfg.robot.radius,
+            preferred_speed=cfg.robot.preferred_speed,
+            heading=self._heading,
+            goal=robots.goals[0],
+            human_positions=humans.positions,
+            human_velocities=humans.velocities,
+            human_radii=humans.radii,
+            human_present=humans.present,
+        )
+
+    def _advance(self, action: Any) -> None:
+        """Validate the action, step the world and decide the episode's end (no forecast yet)."""
+        if self._needs_reset:
+            raise gym.error.ResetNeeded(
+                "Cannot call env.step(): the episode has ended (or never started); call env.reset()"
+            )
+        vx, vy, self._heading = self._action_type.velocity(action, self._heading)
+        collisions = self.sim.step(np.array([[vx, vy]]))
+        self._steps += 1
+        self._previous_state = self._state_or_fail()
+        self._state = self._snapshot()
+        self._collision = any(c.kind in ROBOT_COLLISIONS and c.a == 0 for c in collisions)
+        self._success = not self._collision and (
+            self._state.goal_distance <= self.config.goal_tolerance
+        )
+        self._timeout = (
+            not (self._collision or self._success) and self._steps >= self.config.max_steps
+        )
+        self._forecast_due = self._steps % self.config.steps_per_frame == 0
+        if self._forecast_due:
+            self._metrics.record_frame(self._state.human_positions, self._state.human_present)
+
+    def forecast_request(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The filled history [8, H, 2] and mask [H] a library forecaster needs now, else None."""
+        if self._forecaster is None:
+            return None
+        positions, present = self.sim.history.last(8)
+        return fill_history(np.asarray(positions), np.asarray(present, dtype=bool))
+
+    def _compute_forecast(self) -> HumanForecast:
+        name = self.config.forecast.name
+        if name == "none":
+            return self._none_forecast
+        if name == "oracle":
+            future = np.asarray(self.sim.lookahead(PRED_FRAMES))
+            return oracle_forecast(future, self._state_or_fail().human_present)
+        request = self.forecast_request()
+        assert request is not None
+        return self.predict_forecasts([self], [request])[0]
+
+    @staticmethod
+    def predict_forecasts(
+        envs: list[CrowdGeoEnv], requests: list[tuple[np.ndarray, np.ndarray]]
+    ) -> list[HumanForecast]:
+        """Forecast several environments (same forecaster) in one forward pass."""
+        first = envs[0]
+        samples = first.config.forecast.num_samples
+        return predict_batch(
+            first._forecaster,
+            [r[0] for r in requests],
+            [r[1] for r in requests],
+            num_samples=samples,
+            rngs=[env.np_random for env in envs] if samples else None,
+        )
+
+    def _apply_forecast(self, forecast: HumanForecast) -> None:
+        self._forecast = forecast
+        self._metrics.record_forecast(forecast)
+
+    def _state_or_fail(self) -> CrowdState:
+        if self._state is None:
+            raise gym.error.ResetNeeded("call env.reset() first")
+        return self._state
+
+    def _finish_step(self) -> tuple[Observation, float, bool, bool, dict[str, Any]]:
+        state, forecast = self._state_or_fail(), self._forecast
+        assert forecast is not None
+        terms = reward_terms(
+            state,
+            self._previous_state.goal_distance,
+            forecast,
+            success=self._success,
+            collision=self._collision,
+            dt=self.config.dt,
+            config=self.config.reward,
+        )
+        self._metrics.record_step(self._previous_state, state, terms["intrusion"] < 0.0)
+        reward = total_reward(terms, self.config.reward)
+        terminated = self._collision or self._success
+        truncated = self._timeout
+        info = self._step_info(terms)
+        if terminated or truncated:
+            self._needs_reset = True
+            outcome = "collision" if self._collision else "success" if self._success else "timeout"
+            info["episode_metrics"] = self._metrics.summary(outcome, float(self.sim.time))
+        if self.render_mode == "human":
+            self.render()
+        return self._observe(), reward, terminated, truncated, info
+
+    def _observe(self) -> Observation:
+        assert self._forecast is not None
+        return self._observation_type.observe(self._state_or_fail(), self._forecast)
+
+    def _step_info(self, terms: dict[str, float]) -> dict[str, Any]:
+        state = self._state_or_fail()
+        return {
+            "rewards": terms,
+            "is_success": self._success,
+            "collision": self._collision,
+            "timeout": self._timeout,
+            "time": float(self.sim.time),
+            "goal_distance": state.goal_distance,
+            "min_clearance": state.min_clearance,
+            **self._metrics.step_info(),
+        }
+
+    def _reset_info(self) -> dict[str, Any]:
+        state = self._state_or_fail()
+        return {
+            "time": float(self.sim.time),
+            "goal_distance": state.goal_distance,
+            "min_clearance": state.min_clearance,
+            "config": config_to_dict(self.config),
+        }
+
+    # ------------------------------------------------------------------ views
+    @property
+    def forecast(self) -> HumanForecast | None:
+        """The latest forecast of every human slot (absolute positions)."""
+        return self._forecast
+
+    @property
+    def state(self) -> CrowdState | None:
+        """The latest snapshot of the robot and the crowd."""
+        return self._state
+
+    def render_scene(self) -> dict[str, Any]:
+        """Everything the renderer draws, as plain arrays (world coordinates, metres)."""
+        state = self._state_or_fail()
+        trail_positions, trail_present = self.sim.history.last(self.config.trail_frames)
+        forecast = self._forecast
+        return {
+            "walls": self.sim.walls,
+            "humans": state.human_positions,
+            "human_radii": state.human_radii,
+            "human_present": state.human_present,
+            "trails": np.asarray(trail_positions),
+            "trail_present": np.asarray(trail_present, dtype=bool),
+            "robot": state.robot_position,
+            "robot_radius": state.robot_radius,
+            "heading": state.heading,
+            "goal": state.goal,
+            "goal_tolerance": self.config.goal_tolerance,
+            "forecast_mean": None if forecast is None else forecast.mean,
+            "forecast_sigma": None if forecast is None else forecast.sigma,
+            "forecast_rho": None if forecast is None else forecast.rho,
+            "forecast_mask": None if forecast is None else forecast.mask,
+            "time": float(self.sim.time),
+            "collision": self._collision,
+            "success": self._success,
+        }

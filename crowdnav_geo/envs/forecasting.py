@@ -1,0 +1,176 @@
+"""Forecasters as the environment sees them: history in, 12 future frames out.
+
+The environment asks for a forecast once per forecaster frame (0.4 s) from the simulation's ring
+buffer of the last 8 frames. A pedestrian with fewer than 8 frames of history (it just entered) has
+its missing frames filled by repeating its first known position, and a gap inside the window by
+repeating the last known one; pedestrians absent at the current frame are not forecast.
+
+Names (:data:`ENV_FORECASTERS` plus everything :func:`crowdnav_geo.forecast.make_forecaster` knows):
+
+- ``gnn`` (default), ``constant_velocity``, ``linear``: the library forecasters, batched.
+- ``oracle``: the true future, from a look-ahead copy of the simulation (which follows the recording
+  in replay); zero uncertainty.
+- ``none``: zeros, with the forecast mask all False.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from crowdnav_geo.envs.config import OBS_FRAMES, PRED_FRAMES
+from crowdnav_geo.errors import ConfigError
+
+#: Forecaster names handled by the environment itself rather than the forecast registry.
+ENV_FORECASTERS = ("none", "oracle")
+
+
+@dataclass
+class HumanForecast:
+    """One forecast of every human slot of one environment.
+
+    Attributes:
+        mean: float64 [12, H, 2] absolute predicted positions [m]; zero where ``mask`` is False.
+        sigma: float64 [12, H, 2] standard deviation in x and y [m].
+        rho: float64 [12, H] correlation of x and y.
+        mask: bool [H] which humans were forecast.
+        samples: float64 [S, 12, H, 2] sampled positions [m], or None when sampling is off.
+    """
+
+    mean: np.ndarray
+    sigma: np.ndarray
+    rho: np.ndarray
+    mask: np.ndarray
+    samples: np.ndarray | None = None
+
+    @classmethod
+    def empty(cls, num_humans: int) -> HumanForecast:
+        """An all-masked forecast of ``num_humans`` slots (the ``none`` forecaster)."""
+        return cls(
+            mean=np.zeros((PRED_FRAMES, num_humans, 2)),
+            sigma=np.zeros((PRED_FRAMES, num_humans, 2)),
+            rho=np.zeros((PRED_FRAMES, num_humans)),
+            mask=np.zeros(num_humans, dtype=bool),
+        )
+
+
+class BatchForecaster(Protocol):
+    """What :func:`crowdnav_geo.forecast.make_forecaster` returns (see docs/dev/interfaces.md)."""
+
+    def predict(self, history: np.ndarray, mask: np.ndarray) -> Any:
+        """Map history [B, 8, N, 2] m, mask [B, N] -> Forecast with mean/sigma/rho/mask/sample."""
+        ...
+
+
+def fill_history(positions: np.ndarray, present: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Fill the frames in which a pedestrian was absent, so every slot has 8 positions.
+
+    Args:
+        positions: [8, H, 2] absolute positions [m], oldest first (values where absent are ignored).
+        present: bool [8, H].
+
+    Returns:
+        filled: float64 [8, H, 2]; frames before a pedestrian's first known one repeat that one,
+            later gaps repeat the last known position.
+        mask: bool [H], pedestrians present at the current (last) frame.
+    """
+    frames, humans = present.shape
+    frame_index = np.arange(frames)[:, None]
+    last_seen = np.maximum.accumulate(np.where(present, frame_index, -1), axis=0)
+    first_seen = np.argmax(present, axis=0)
+    source = np.where(last_seen < 0, first_seen[None, :], last_seen)
+    filled = positions[source, np.arange(humans)[None, :]]
+    return filled.astype(np.float64, copy=False), present[-1].copy()
+
+
+@functools.lru_cache(maxsize=8)
+def library_forecaster(name: str) -> BatchForecaster:
+    """The forecaster ``name`` from :mod:`crowdnav_geo.forecast`, loaded once per process."""
+    from crowdnav_geo import forecast
+
+    available = list(forecast.available_forecasters())
+    if name not in available:
+        valid = sorted({*available, *ENV_FORECASTERS})
+        raise ConfigError(f"forecast.name: unknown forecaster {name!r}; valid: {', '.join(valid)}")
+    forecaster = forecast.make_forecaster(name)
+    if "torch" in sys.modules:  # small networks run fastest on one thread, and CPUs are shared
+        sys.modules["torch"].set_num_threads(1)
+    return forecaster
+
+
+def check_forecaster_name(name: str) -> None:
+    """Raise :class:`ConfigError` naming ``forecast.name`` unless ``name`` is known."""
+    if name in ENV_FORECASTERS:
+        return
+    library_forecaster(name)
+
+
+def predict_batch(
+    forecaster: BatchForecaster,
+    histories: list[np.ndarray],
+    masks: list[np.ndarray],
+    num_samples: int = 0,
+    rngs: list[np.random.Generator] | None = None,
+) -> list[HumanForecast]:
+    """Forecast several environments' crowds in one forward pass.
+
+    Args:
+        forecaster: A library forecaster.
+        histories: per env, [8, H_i, 2] absolute positions [m] (already filled).
+        masks: per env, bool [H_i].
+        num_samples: > 0 draws that many samples per env from its own ``rngs[i]``.
+        rngs: one generator per env, needed when ``num_samples > 0``.
+
+    Returns:
+        One :class:`HumanForecast` per env, sliced back to its own H_i.
+    """
+    batch = len(histories)
+    sizes = [h.shape[1] for h in histories]
+    width = max(sizes, default=0)
+    history = np.zeros((batch, OBS_FRAMES, width, 2), dtype=np.float32)
+    mask = np.zeros((batch, width), dtype=bool)
+    for i, (h, m) in enumerate(zip(histories, masks, strict=True)):
+        history[i, :, : sizes[i]] = h
+        mask[i, : sizes[i]] = m
+    forecast = forecaster.predict(history, mask)
+    mean = np.asarray(forecast.mean, dtype=np.float64)
+    sigma = np.asarray(forecast.sigma, dtype=np.float64)
+    rho = np.asarray(forecast.rho, dtype=np.float64)
+    fmask = np.asarray(forecast.mask, dtype=bool)
+    results = []
+    for i, size in enumerate(sizes):
+        samples = None
+        if num_samples > 0 and rngs is not None:
+            drawn = forecast.sample(num_samples, rngs[i])
+            samples = np.asarray(drawn, dtype=np.float64)[:, i, :, :size]
+        results.append(
+            HumanForecast(
+                mean=mean[i, :, :size],
+                sigma=sigma[i, :, :size],
+                rho=rho[i, :, :size],
+                mask=fmask[i, :size] & masks[i],
+                samples=samples,
+            )
+        )
+    return results
+
+
+def oracle_forecast(future: np.ndarray, mask: np.ndarray) -> HumanForecast:
+    """Wrap the simulation's look-ahead as a zero-uncertainty forecast.
+
+    Args:
+        future: [12, H, 2] human positions [m] at the next 12 forecaster frames.
+        mask: bool [H] humans present now.
+    """
+    mean = np.where(mask[None, :, None], future[:PRED_FRAMES], 0.0)
+    humans = mask.shape[0]
+    return HumanForecast(
+        mean=mean,
+        sigma=np.zeros((PRED_FRAMES, humans, 2)),
+        rho=np.zeros((PRED_FRAMES, humans)),
+        mask=mask.copy(),
+    )

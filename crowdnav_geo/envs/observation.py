@@ -1,0 +1,190 @@
+"""Observation types, chosen by name through ``config.observation.type``.
+
+Adding one means subclassing :class:`ObservationType` and decorating it with
+:func:`register_observation`; the environment looks it up in :data:`OBSERVATION_TYPES`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from crowdnav_geo.envs.config import PRED_FRAMES, EnvConfig
+from crowdnav_geo.envs.forecasting import HumanForecast
+from crowdnav_geo.envs.state import CrowdState
+from crowdnav_geo.errors import ConfigError
+
+Observation = dict[str, np.ndarray]
+
+
+class ObservationType:
+    """Base class: a fixed space and a function from the state to a point in it."""
+
+    def __init__(self, config: EnvConfig) -> None:
+        self.config = config
+
+    def space(self) -> spaces.Space[Any]:
+        """The observation space (fixed for the life of the environment)."""
+        raise NotImplementedError
+
+    def observe(self, state: CrowdState, forecast: HumanForecast) -> Observation:
+        """The observation of ``state`` with the latest ``forecast``."""
+        raise NotImplementedError
+
+
+OBSERVATION_TYPES: dict[str, type[ObservationType]] = {}
+
+
+def register_observation(
+    name: str,
+) -> Callable[[type[ObservationType]], type[ObservationType]]:
+    """Class decorator adding an observation type to :data:`OBSERVATION_TYPES` under ``name``."""
+
+    def decorate(cls: type[ObservationType]) -> type[ObservationType]:
+        OBSERVATION_TYPES[name] = cls
+        return cls
+
+    return decorate
+
+
+def make_observation_type(config: EnvConfig) -> ObservationType:
+    """The observation type named by ``config.observation.type``."""
+    name = config.observation.type
+    if name not in OBSERVATION_TYPES:
+        raise ConfigError(
+            f"observation.type: unknown type {name!r}; "
+            f"valid: {', '.join(sorted(OBSERVATION_TYPES))}"
+        )
+    return OBSERVATION_TYPES[name](config)
+
+
+#: Columns of ``humans``; of ``forecasts``; of ``robot``.
+HUMAN_FEATURES = ("dx", "dy", "vx", "vy", "radius", "present")
+FORECAST_FEATURES = ("dx", "dy", "sigma_x", "sigma_y", "rho")
+ROBOT_FEATURES = ("goal_dx", "goal_dy", "vx", "vy", "radius", "preferred_speed", "cos_h", "sin_h")
+MAX_RADIUS_M = 2.0
+MAX_PREFERRED_SPEED_MS = 10.0
+
+
+@register_observation("crowd")
+class CrowdObservation(ObservationType):
+    """The robot, its K nearest humans (nearest first) and their forecasts, as a flat Dict of Boxes.
+
+    All positions are relative to the robot, in world axes [m]; velocities in m/s. Every key is a
+    1-D Box (SB3 warns on any other shape); :func:`unflatten` gives the shaped views. Keys:
+
+    - ``robot`` [8]: goal_dx, goal_dy, vx, vy, radius, preferred_speed, cos(heading), sin(heading).
+    - ``humans`` [K * 6] = [K, 6] in C order: dx, dy, vx, vy, radius, present (1/0) of the K
+      nearest humans by clearance, nearest first; absent slots are all zero.
+    - ``human_mask`` [K]: 1 for a real human in the slot, else 0.
+    - ``forecasts`` [K * 12 * 5] = [K, 12, 5]: for the same humans, each future frame's mean dx,
+      dy (relative to the robot now), sigma_x, sigma_y [m] and rho; zero where not forecast.
+    - ``forecast_mask`` [K]: 1 where the slot's human has a forecast (0 for all with ``none``).
+
+    Positions are clipped to ``observation.range`` and velocities to ``observation.max_speed``.
+    """
+
+    def __init__(self, config: EnvConfig) -> None:
+        super().__init__(config)
+        obs = config.observation
+        k = obs.max_humans
+        self.max_humans = k
+        r, v = obs.range, obs.max_speed
+        self._robot_low = np.array([-r, -r, -v, -v, 0.0, 0.0, -1.0, -1.0], dtype=np.float32)
+        self._robot_high = np.array(
+            [r, r, v, v, MAX_RADIUS_M, MAX_PREFERRED_SPEED_MS, 1.0, 1.0], dtype=np.float32
+        )
+        self._human_low = np.tile(np.array([-r, -r, -v, -v, 0.0, 0.0], np.float32), (k, 1))
+        self._human_high = np.tile(np.array([r, r, v, v, MAX_RADIUS_M, 1.0], np.float32), (k, 1))
+        self._forecast_low = np.tile(
+            np.array([-r, -r, 0.0, 0.0, -1.0], np.float32), (k, PRED_FRAMES, 1)
+        )
+        self._forecast_high = np.tile(np.array([r, r, r, r, 1.0], np.float32), (k, PRED_FRAMES, 1))
+
+    def space(self) -> spaces.Dict:
+        """Dict of Boxes (see the class docstring)."""
+        k = self.max_humans
+        unit = spaces.Box(0.0, 1.0, (k,), np.float32)
+        return spaces.Dict(
+            {
+                "robot": spaces.Box(self._robot_low, self._robot_high, dtype=np.float32),
+                "humans": spaces.Box(
+                    self._human_low.ravel(), self._human_high.ravel(), dtype=np.float32
+                ),
+                "human_mask": unit,
+                "forecasts": spaces.Box(
+                    self._forecast_low.ravel(), self._forecast_high.ravel(), dtype=np.float32
+                ),
+                "forecast_mask": spaces.Box(0.0, 1.0, (k,), np.float32),
+            }
+        )
+
+    def observe(self, state: CrowdState, forecast: HumanForecast) -> Observation:
+        """Vectorised over humans: one argsort picks the K nearest present ones."""
+        k = self.max_humans
+        robot = np.empty(8, dtype=np.float32)
+        robot[0:2] = state.goal - state.robot_position
+        robot[2:4] = state.robot_velocity
+        robot[4] = state.robot_radius
+        robot[5] = state.preferred_speed
+        robot[6] = np.cos(state.heading)
+        robot[7] = np.sin(state.heading)
+        np.clip(robot, self._robot_low, self._robot_high, out=robot)
+
+        humans = np.zeros((k, 6), dtype=np.float32)
+        forecasts = np.zeros((k, PRED_FRAMES, 5), dtype=np.float32)
+        human_mask = np.zeros(k, dtype=np.float32)
+        forecast_mask = np.zeros(k, dtype=np.float32)
+        order = nearest_humans(state, k)
+        n = order.shape[0]
+        if n:
+            humans[:n, 0:2] = state.human_offsets[order]
+            humans[:n, 2:4] = state.human_velocities[order]
+            humans[:n, 4] = state.human_radii[order]
+            humans[:n, 5] = 1.0
+            human_mask[:n] = 1.0
+            np.clip(humans, self._human_low, self._human_high, out=humans)
+            has_forecast = forecast.mask[order]
+            if has_forecast.any():
+                chosen = forecast.mean[:, order] - state.robot_position  # [12, n, 2]
+                forecasts[:n, :, 0:2] = chosen.transpose(1, 0, 2)
+                forecasts[:n, :, 2:4] = forecast.sigma[:, order].transpose(1, 0, 2)
+                forecasts[:n, :, 4] = forecast.rho[:, order].T
+                forecasts[:n][~has_forecast] = 0.0
+                forecast_mask[:n] = has_forecast
+                np.clip(forecasts, self._forecast_low, self._forecast_high, out=forecasts)
+        return {
+            "robot": robot,
+            "humans": humans.reshape(-1),
+            "human_mask": human_mask,
+            "forecasts": forecasts.reshape(-1),
+            "forecast_mask": forecast_mask,
+        }
+
+
+def nearest_humans(state: CrowdState, k: int) -> np.ndarray:
+    """Indices of the at most ``k`` nearest present humans, nearest first (stable for ties)."""
+    clearance = state.human_clearance
+    if clearance.shape[0] == 0:
+        return np.zeros(0, dtype=np.int64)
+    order = np.argsort(clearance, kind="stable")[:k]
+    return order[np.isfinite(clearance[order])]
+
+
+def unflatten(observation: Observation) -> Observation:
+    """Shaped views of a ``crowd`` observation (single or batched along leading axes).
+
+    Returns:
+        The same dict with ``humans`` as [..., K, 6] and ``forecasts`` as [..., K, 12, 5].
+    """
+    k = observation["human_mask"].shape[-1]
+    lead = observation["human_mask"].shape[:-1]
+    shaped = dict(observation)
+    shaped["humans"] = observation["humans"].reshape(*lead, k, len(HUMAN_FEATURES))
+    shaped["forecasts"] = observation["forecasts"].reshape(
+        *lead, k, PRED_FRAMES, len(FORECAST_FEATURES)
+    )
+    return shaped

@@ -1,0 +1,60 @@
+"""Named reward terms; the reward is ``sum(weight[name] * term[name])`` (see ``RewardConfig``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from crowdnav_geo.envs.config import RewardConfig
+from crowdnav_geo.envs.forecasting import HumanForecast
+from crowdnav_geo.envs.state import CrowdState
+
+REWARD_TERMS = ("success", "collision", "discomfort", "progress", "intrusion", "time")
+
+
+def intrusion_term(state: CrowdState, forecast: HumanForecast) -> float:
+    """CrowdNav++'s prediction penalty: ``-2^-(k+1)`` for the earliest intruded forecast step k.
+
+    The robot's current position intrudes a forecast at step k (k = 0 is 0.4 s ahead) when it lies
+    within the robot radius plus the human radius of that human's predicted mean.
+
+    Returns:
+        0.0 without intrusion, else a value in [-0.5, 0).
+    """
+    if not forecast.mask.any():
+        return 0.0
+    offsets = forecast.mean[:, forecast.mask] - state.robot_position  # [12, M, 2]
+    limit = state.human_radii[forecast.mask] + state.robot_radius
+    inside = np.einsum("kmi,kmi->km", offsets, offsets) < limit * limit
+    steps = np.flatnonzero(inside.any(axis=1))
+    if steps.size == 0:
+        return 0.0
+    return -(0.5 ** (int(steps[0]) + 1))
+
+
+def reward_terms(
+    state: CrowdState,
+    previous_goal_distance: float,
+    forecast: HumanForecast,
+    *,
+    success: bool,
+    collision: bool,
+    dt: float,
+    config: RewardConfig,
+) -> dict[str, float]:
+    """The raw value of every term in :data:`REWARD_TERMS` for one step."""
+    clearance = state.min_clearance
+    threshold = config.discomfort_distance
+    discomfort = -(threshold - clearance) * dt if clearance < threshold and not collision else 0.0
+    return {
+        "success": 1.0 if success else 0.0,
+        "collision": -1.0 if collision else 0.0,
+        "discomfort": float(discomfort),
+        "progress": previous_goal_distance - state.goal_distance,
+        "intrusion": intrusion_term(state, forecast),
+        "time": -1.0,
+    }
+
+
+def total_reward(terms: dict[str, float], config: RewardConfig) -> float:
+    """``sum(weight * term)`` with the weights of ``config``."""
+    return float(sum(getattr(config, name) * value for name, value in terms.items()))

@@ -1,0 +1,91 @@
+"""A read-only snapshot of one robot and the crowd, shared by observation, reward and metrics."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class CrowdState:
+    """The world as one robot sees it at one control step.
+
+    Attributes:
+        robot_position: [2] m.
+        robot_velocity: [2] m/s.
+        robot_radius: m.
+        preferred_speed: m/s.
+        heading: rad, world frame.
+        goal: [2] m.
+        human_positions: [H, 2] m.
+        human_velocities: [H, 2] m/s.
+        human_radii: [H] m.
+        human_present: bool [H].
+        human_offsets: [H, 2] m, human position minus robot position.
+        human_clearance: [H] m, surface-to-surface distance (inf for absent humans).
+        goal_distance: robot centre to goal [m].
+        min_clearance: smallest clearance to a present human [m] (inf with nobody).
+    """
+
+    robot_position: np.ndarray
+    robot_velocity: np.ndarray
+    robot_radius: float
+    preferred_speed: float
+    heading: float
+    goal: np.ndarray
+    human_positions: np.ndarray
+    human_velocities: np.ndarray
+    human_radii: np.ndarray
+    human_present: np.ndarray
+    human_offsets: np.ndarray
+    human_clearance: np.ndarray
+    goal_distance: float
+    min_clearance: float
+
+    @classmethod
+    def build(
+        cls,
+        robot_position: np.ndarray,
+        robot_velocity: np.ndarray,
+        robot_radius: float,
+        preferred_speed: float,
+        heading: float,
+        goal: np.ndarray,
+        human_positions: np.ndarray,
+        human_velocities: np.ndarray,
+        human_radii: np.ndarray,
+        human_present: np.ndarray,
+    ) -> CrowdState:
+        """Snapshot copies of the given arrays, with offsets and clearances computed once."""
+        robot_position = np.array(robot_position, dtype=np.float64)
+        human_positions = np.array(human_positions, dtype=np.float64).reshape(-1, 2)
+        present = np.array(human_present, dtype=bool)
+        radii = np.array(human_radii, dtype=np.float64)
+        offsets = human_positions - robot_position
+        distance = np.sqrt(np.einsum("hi,hi->h", offsets, offsets))
+        clearance = np.where(present, distance - radii - robot_radius, np.inf)
+        goal = np.array(goal, dtype=np.float64)
+        gx, gy = goal - robot_position
+        return cls(
+            robot_position=robot_position,
+            robot_velocity=np.array(robot_velocity, dtype=np.float64),
+            robot_radius=float(robot_radius),
+            preferred_speed=float(preferred_speed),
+            heading=float(heading),
+            goal=goal,
+            human_positions=human_positions,
+            human_velocities=np.array(human_velocities, dtype=np.float64).reshape(-1, 2),
+            human_radii=radii,
+            human_present=present,
+            human_offsets=offsets,
+            human_clearance=clearance,
+            goal_distance=math.hypot(gx, gy),
+            min_clearance=float(clearance.min()) if clearance.shape[0] else math.inf,
+        )
+
+    @property
+    def num_humans(self) -> int:
+        """H, the number of human slots (present or not)."""
+        return int(self.human_present.shape[0])

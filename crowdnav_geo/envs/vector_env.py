@@ -1,0 +1,153 @@
+"""A vector env that forecasts every sub-env's crowd in one batched forward pass.
+
+``gymnasium.vector.SyncVectorEnv`` would call the forecaster once per sub-env and step; here all
+sub-envs advance their worlds first, then the histories of those that reached a forecaster frame
+are stacked into one ``[B, 8, N_max, 2]`` batch (padded and masked) and forecast together, which is
+what makes 16 GNN forecasts cost little more than one.
+
+Autoreset follows Gymnasium 1.x's default ``NEXT_STEP`` mode: the step after a sub-env's episode
+ended resets it and returns its first observation with reward 0 and ``terminated = truncated =
+False``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from crowdnav_geo.envs.crowd_env import CrowdGeoEnv
+from crowdnav_geo.envs.forecasting import HumanForecast
+
+
+class BatchedForecastVectorEnv(VectorEnv[Any, Any, Any]):
+    """``num_envs`` CrowdGeo sub-envs stepped in lock-step with one forecast batch per step.
+
+    Args:
+        num_envs: Number of sub-envs.
+        env_id: A registered CrowdGeo id (its preset is used); or pass ``preset``.
+        config: EnvConfig overrides shared by all sub-envs.
+        preset: Overrides the id's preset.
+
+    Example:
+        >>> envs = BatchedForecastVectorEnv(16, config={"num_humans": 20})  # doctest: +SKIP
+        >>> obs, infos = envs.reset(seed=0)  # doctest: +SKIP
+    """
+
+    metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP}  # noqa: RUF012
+
+    def __init__(
+        self,
+        num_envs: int,
+        env_id: str = "CrowdGeo-v0",
+        config: Mapping[str, Any] | None = None,
+        preset: str | None = None,
+    ) -> None:
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        if preset is None:
+            spec = gym.spec(env_id)
+            preset = str(spec.kwargs.get("preset", "circle_crossing"))
+        self.envs = [CrowdGeoEnv(config=config, preset=preset) for _ in range(num_envs)]
+        self.num_envs = num_envs
+        first = self.envs[0]
+        self.single_observation_space = first.observation_space
+        self.single_action_space = first.action_space
+        self.observation_space = batch_space(first.observation_space, num_envs)
+        self.action_space = batch_space(first.action_space, num_envs)
+        self.render_mode = None
+        self._autoreset = np.zeros(num_envs, dtype=bool)
+        self._keys = list(first.observation_space.keys())  # type: ignore[attr-defined]
+
+    # ------------------------------------------------------------------ API
+    def reset(
+        self,
+        *,
+        seed: int | Sequence[int | None] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Reset every sub-env; an int ``seed`` seeds sub-env i with ``seed + i``."""
+        if seed is None or isinstance(seed, int):
+            seeds: list[int | None] = [
+                None if seed is None else seed + i for i in range(self.num_envs)
+            ]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"expected {self.num_envs} seeds, got {len(seeds)}")
+        infos: dict[str, Any] = {}
+        for env, env_seed in zip(self.envs, seeds, strict=True):
+            gym.Env.reset(env, seed=env_seed)
+            if options and "config" in options:
+                env._reconfigure(options["config"])
+            env._begin_episode()
+        indices = list(range(self.num_envs))
+        self._forecast(indices)
+        observations = [env._observe() for env in self.envs]
+        for i, env in enumerate(self.envs):
+            infos = self._add_info(infos, env._reset_info(), i)
+        self._autoreset[:] = False
+        return self._stack(observations), infos
+
+    def step(
+        self, actions: Any
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step every sub-env (resetting those whose episode ended on the previous step)."""
+        stepped, resetting = [], []
+        for i, env in enumerate(self.envs):
+            if self._autoreset[i]:
+                env._begin_episode()
+                resetting.append(i)
+            else:
+                env._advance(actions[i])
+                if env._forecast_due:
+                    stepped.append(i)
+        self._forecast(stepped + resetting)
+        rewards = np.zeros(self.num_envs)
+        terminated = np.zeros(self.num_envs, dtype=bool)
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        observations = []
+        infos: dict[str, Any] = {}
+        for i, env in enumerate(self.envs):
+            if self._autoreset[i]:
+                observations.append(env._observe())
+                info = env._reset_info()
+            else:
+                obs, reward, term, trunc, info = env._finish_step()
+                observations.append(obs)
+                rewards[i], terminated[i], truncated[i] = reward, term, trunc
+            infos = self._add_info(infos, info, i)
+        self._autoreset = terminated | truncated
+        return self._stack(observations), rewards, terminated, truncated, infos
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Close every sub-env."""
+        for env in self.envs:
+            env.close()
+
+    # ------------------------------------------------------------------ helpers
+    def _forecast(self, indices: list[int]) -> None:
+        """Forecast the sub-envs ``indices``: one batch per library forecaster."""
+        groups: dict[int, list[int]] = {}
+        for i in indices:
+            env = self.envs[i]
+            if env._forecaster is None:
+                env._apply_forecast(env._compute_forecast())
+            else:
+                groups.setdefault(id(env._forecaster), []).append(i)
+        for members in groups.values():
+            envs = [self.envs[i] for i in members]
+            requests = [env.forecast_request() for env in envs]
+            forecasts: list[HumanForecast] = CrowdGeoEnv.predict_forecasts(
+                envs,
+                [r for r in requests if r is not None],
+            )
+            for env, forecast in zip(envs, forecasts, strict=True):
+                env._apply_forecast(forecast)
+
+    def _stack(self, observations: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+        return {key: np.stack([obs[key] for obs in observations]) for key in self._keys}

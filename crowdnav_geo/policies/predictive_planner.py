@@ -1,0 +1,144 @@
+"""A prediction-aware sampling planner that acts on CrowdGeo's ``crowd`` observation.
+
+Each step it tries a fixed fan of constant velocities (16 headings x 4 speeds, plus stopping and
+heading straight for the goal), rolls each one out over the forecast horizon against the forecast
+mean positions of the K nearest humans, and picks the cheapest:
+
+``cost = |goal - p(T)| + collision_weight * sum_j gamma^j [clearance_j < 0]
+       + comfort_weight * sum_j gamma^j max(0, margin_j - clearance_j)``
+
+where ``clearance_j`` is the gap between the robot's disc at frame j (0.4 s apart) and the human's
+disc at its predicted mean, and ``margin_j = comfort_distance + uncertainty_scale * sigma_j`` widens
+with the forecast's uncertainty. Humans without a forecast are extrapolated at constant velocity.
+This is a simple model-predictive baseline (like CrowdNav's "ORCA/CADRL with prediction" ablations),
+not a learned policy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from crowdnav_geo.envs.config import FORECAST_FRAME_PERIOD_S, PRED_FRAMES
+from crowdnav_geo.envs.observation import unflatten
+
+
+@dataclass
+class PredictivePlannerConfig:
+    """Weights of the planner's cost; distances in m."""
+
+    horizon_frames: int = 6  # forecast frames looked at (0.4 s each)
+    num_headings: int = 16
+    speeds: tuple[float, ...] = (0.25, 0.5, 0.75, 1.0)  # fractions of the preferred speed
+    collision_weight: float = 20.0
+    comfort_weight: float = 4.0
+    comfort_distance: float = 0.2  # [m] desired clearance
+    uncertainty_scale: float = 1.0  # sigmas added to the desired clearance
+    discount: float = 0.85  # gamma per frame: near-term conflicts matter more
+
+
+class PredictivePlanner:
+    """Chooses a holonomic action in [-1, 1]^2 from a ``crowd`` observation.
+
+    Args:
+        config: Cost weights; defaults are tuned for the circle-crossing scenario.
+
+    Example:
+        >>> planner = PredictivePlanner()
+        >>> action = planner.act(observation)  # doctest: +SKIP
+    """
+
+    def __init__(self, config: PredictivePlannerConfig | None = None) -> None:
+        self.config = config or PredictivePlannerConfig()
+        c = self.config
+        if not 1 <= c.horizon_frames <= PRED_FRAMES:
+            raise ValueError(f"horizon_frames must be in [1, {PRED_FRAMES}]")
+        angles = np.arange(c.num_headings) * (math.tau / c.num_headings)
+        fan = np.array(c.speeds)[:, None, None] * np.stack([np.cos(angles), np.sin(angles)], -1)
+        self._fan = np.concatenate([np.zeros((1, 2)), fan.reshape(-1, 2)])  # unit-speed actions
+        times = np.arange(1, c.horizon_frames + 1) * FORECAST_FRAME_PERIOD_S
+        self._times = times  # [J] s
+        self._weights = c.discount ** np.arange(c.horizon_frames)  # [J]
+
+    def candidates(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        """Candidate actions [C, 2] in the unit disc (the fan plus straight-to-goal moves)."""
+        robot = observation["robot"]
+        goal = robot[0:2].astype(np.float64)
+        speed = float(robot[5])
+        distance = float(np.hypot(*goal))
+        extra = []
+        if distance > 1e-6:
+            direction = goal / distance
+            reach = min(1.0, distance / (speed * FORECAST_FRAME_PERIOD_S))
+            extra = [direction, direction * reach, direction * 0.5 * reach]
+        return np.concatenate([self._fan, np.array(extra).reshape(-1, 2)])
+
+    def costs(self, observation: dict[str, np.ndarray], actions: np.ndarray) -> np.ndarray:
+        """Cost [C] of holding each candidate action [C, 2] over the horizon."""
+        c = self.config
+        robot = observation["robot"].astype(np.float64)
+        goal, speed, radius = robot[0:2], robot[5], robot[4]
+        velocity = actions * speed  # [C, 2] m/s
+        path = velocity[:, None, :] * self._times[None, :, None]  # [C, J, 2] relative to now
+        cost = np.linalg.norm(goal - path[:, -1], axis=-1)
+        observation = unflatten(observation)
+        humans = observation["humans"].astype(np.float64)
+        present = observation["human_mask"] > 0.5
+        if not present.any():
+            return cost
+        j = c.horizon_frames
+        forecasts = observation["forecasts"][present, :j].astype(np.float64)  # [M, J, 5]
+        has_forecast = observation["forecast_mask"][present] > 0.5
+        extrapolated = (
+            humans[present, None, 0:2] + humans[present, None, 2:4] * self._times[None, :, None]
+        )
+        future = np.where(has_forecast[:, None, None], forecasts[..., 0:2], extrapolated)
+        sigma = np.where(has_forecast[:, None], forecasts[..., 2:4].max(axis=-1), 0.0)  # [M, J]
+        gap = path[:, :, None, :] - future.transpose(1, 0, 2)[None]  # [C, J, M, 2]
+        clearance = np.linalg.norm(gap, axis=-1) - (radius + humans[present, 4])[None, None]
+        margin = c.comfort_distance + c.uncertainty_scale * sigma.T[None]  # [1, J, M]
+        hit = (clearance < 0.0).any(axis=2)  # [C, J]
+        intrusion = np.clip(margin - clearance, 0.0, None).sum(axis=2)
+        cost += c.collision_weight * (hit * self._weights).sum(axis=1)
+        cost += c.comfort_weight * (intrusion * self._weights).sum(axis=1)
+        return cost
+
+    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        """The cheapest candidate action, ``float32 [2]`` in the unit disc."""
+        actions = self.candidates(observation)
+        best = int(np.argmin(self.costs(observation, actions)))
+        return actions[best].astype(np.float32)
+
+    def __call__(self, observation: dict[str, np.ndarray], *_: Any) -> np.ndarray:
+        """Alias of :meth:`act`, so the planner can stand in for a policy callable."""
+        return self.act(observation)
+
+
+class GoalSeekingPlanner:
+    """Heads straight for the goal at the preferred speed, ignoring everyone (a lower bound)."""
+
+    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        """Unit action towards the goal, slowing down to stop on it."""
+        robot = observation["robot"]
+        goal = robot[0:2].astype(np.float64)
+        distance = float(np.hypot(*goal))
+        if distance < 1e-6:
+            return np.zeros(2, np.float32)
+        reach = min(1.0, distance / (float(robot[5]) * FORECAST_FRAME_PERIOD_S))
+        return (goal / distance * reach).astype(np.float32)
+
+
+PLANNERS: dict[str, type[PredictivePlanner] | type[GoalSeekingPlanner]] = {
+    "predictive": PredictivePlanner,
+    "goal": GoalSeekingPlanner,
+}
+
+
+def make_planner(name: str) -> PredictivePlanner | GoalSeekingPlanner:
+    """The planner registered under ``name`` (``predictive`` or ``goal``)."""
+    if name not in PLANNERS:
+        raise ValueError(f"unknown planner {name!r}; valid: {', '.join(sorted(PLANNERS))}")
+    return PLANNERS[name]()

@@ -1,0 +1,115 @@
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import crowdnav_geo  # noqa: F401
+from crowdnav_geo.envs import FlattenCrowdObservation
+from crowdnav_geo.envs.config import make_env_config
+from crowdnav_geo.envs.forecasting import HumanForecast, fill_history
+from crowdnav_geo.envs.observation import CrowdObservation, unflatten
+from crowdnav_geo.envs.state import CrowdState
+
+FAST = {"forecast": {"name": "constant_velocity"}}
+
+
+def make_state(human_positions, present=None, velocities=None):
+    humans = np.asarray(human_positions, dtype=float).reshape(-1, 2)
+    n = len(humans)
+    return CrowdState.build(
+        robot_position=np.array([1.0, 1.0]),
+        robot_velocity=np.array([0.5, 0.0]),
+        robot_radius=0.3,
+        preferred_speed=1.0,
+        heading=0.0,
+        goal=np.array([4.0, 5.0]),
+        human_positions=humans,
+        human_velocities=np.zeros((n, 2)) if velocities is None else velocities,
+        human_radii=np.full(n, 0.3),
+        human_present=np.ones(n, bool) if present is None else np.asarray(present),
+    )
+
+
+def test_nearest_first_padding_and_masks():
+    cfg = make_env_config("circle_crossing", {"observation": {"max_humans": 3}})
+    obs_type = CrowdObservation(cfg)
+    state = make_state([[5, 1], [2, 1], [1, 3], [1.5, 1]], present=[True, True, True, False])
+    forecast = HumanForecast.empty(4)
+    forecast.mean[:] = state.human_positions[None] + 0.1
+    forecast.sigma[:] = 0.2
+    forecast.mask[:] = [True, False, True, True]
+    flat = obs_type.observe(state, forecast)
+    assert obs_type.space().contains(flat)
+    assert all(value.ndim == 1 for value in flat.values())
+    obs = unflatten(flat)
+    np.testing.assert_allclose(obs["robot"][:4], [3, 4, 0.5, 0])
+    np.testing.assert_allclose(obs["humans"][:, :2], [[1, 0], [0, 2], [4, 0]])  # nearest first
+    np.testing.assert_array_equal(obs["human_mask"], [1, 1, 1])
+    np.testing.assert_array_equal(obs["forecast_mask"], [0, 1, 1])
+    assert not obs["forecasts"][0].any()
+    np.testing.assert_allclose(obs["forecasts"][1, :, :2], np.tile([0.1, 2.1], (12, 1)), atol=1e-6)
+    np.testing.assert_allclose(obs["forecasts"][2, :, 2:4], 0.2, atol=1e-6)
+
+    few = unflatten(obs_type.observe(make_state([[2, 1]]), HumanForecast.empty(1)))
+    np.testing.assert_array_equal(few["human_mask"], [1, 0, 0])
+    assert not few["humans"][1:].any()
+
+
+def test_fill_history_repeats_first_known_position():
+    positions = np.zeros((8, 3, 2))
+    present = np.zeros((8, 3), bool)
+    positions[5:, 0] = [[1, 1], [2, 2], [3, 3]]
+    present[5:, 0] = True
+    positions[:, 1] = np.arange(8)[:, None]
+    present[:, 1] = True
+    present[3, 1] = False  # a gap repeats the last known position
+    filled, mask = fill_history(positions, present)
+    np.testing.assert_array_equal(filled[:6, 0], np.tile([1, 1], (6, 1)))
+    np.testing.assert_array_equal(filled[6:, 0], [[2, 2], [3, 3]])
+    assert filled[3, 1, 0] == 2.0
+    np.testing.assert_array_equal(mask, [True, True, False])
+
+
+@pytest.mark.parametrize("forecaster", ["none", "constant_velocity", "oracle", "gnn"])
+def test_forecasters_by_name(forecaster):
+    env = gym.make("CrowdGeo-v0", config={"forecast": {"name": forecaster}, "num_humans": 5})
+    obs, _ = env.reset(seed=1)
+    for _ in range(3):
+        obs, *_ = env.step(np.zeros(2, np.float32))
+    assert env.observation_space.contains(obs)
+    obs = unflatten(obs)
+    if forecaster == "none":
+        assert not obs["forecast_mask"].any() and not obs["forecasts"].any()
+    else:
+        assert obs["forecast_mask"].sum() == 5
+        # the first predicted frame lies near the human's current position (within 1 s of walking)
+        step = np.linalg.norm(obs["forecasts"][:5, 0, :2] - obs["humans"][:5, :2], axis=-1)
+        assert step.max() < 1.0
+    env.close()
+
+
+@pytest.mark.parametrize(("humans", "exact_frames"), [(1, 12), (4, 3)])
+def test_oracle_forecast_equals_the_future(humans, exact_frames):
+    """The look-ahead copy matches the world until pedestrians touch (it resolves no contacts)."""
+    config = {"forecast": {"name": "oracle"}, "num_humans": humans}
+    config["crowd"] = {"robot_visible": False}
+    env = gym.make("CrowdGeo-v0", config=config)
+    env.reset(seed=3)
+    predicted = env.unwrapped.forecast.mean.copy()
+    actual = []
+    for _ in range(12):
+        env.step(np.zeros(2, np.float32))
+        actual.append(env.unwrapped.state.human_positions.copy())
+    np.testing.assert_allclose(predicted[:exact_frames], np.stack(actual)[:exact_frames], atol=1e-6)
+    env.close()
+
+
+def test_flatten_wrapper():
+    env = FlattenCrowdObservation(gym.make("CrowdGeo-v0", config=FAST))
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == env.observation_space.shape == (8 + 60 + 10 + 600 + 10,)
+    assert env.observation_space.contains(obs)
+    inner = env.unwrapped._observe()
+    np.testing.assert_array_equal(obs[env.slices["humans"]], inner["humans"])
+    env.close()

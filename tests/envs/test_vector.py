@@ -1,0 +1,58 @@
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import crowdnav_geo  # noqa: F401
+from crowdnav_geo.envs.vector_env import BatchedForecastVectorEnv
+
+CONFIG = {"num_humans": 5, "time_limit": 4.0}
+
+
+def actions(step, n):
+    angle = 0.3 * step + np.arange(n)
+    return np.stack([np.cos(angle), np.sin(angle)], axis=1).astype(np.float32)
+
+
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_gymnasium_vector_envs(mode):
+    envs = gym.make_vec(
+        "CrowdGeo-v0",
+        num_envs=2,
+        vectorization_mode=mode,
+        config={**CONFIG, "forecast": {"name": "constant_velocity"}},
+    )
+    obs, _ = envs.reset(seed=0)
+    assert obs["forecasts"].shape == (2, 10 * 12 * 5)
+    for step in range(12):
+        obs, reward, _terminated, _truncated, info = envs.step(actions(step, 2))
+    assert reward.shape == (2,) and "rewards" in info
+    envs.close()
+
+
+def test_batched_forecasts_equal_one_env_at_a_time():
+    """The batched vector env gives the same observations as separate envs with the same seeds."""
+    n = 3
+    vec = BatchedForecastVectorEnv(n, config=CONFIG)
+    singles = [gym.make("CrowdGeo-v0", config=CONFIG).unwrapped for _ in range(n)]
+    obs, _ = vec.reset(seed=10)
+    single_obs = [env.reset(seed=10 + i)[0] for i, env in enumerate(singles)]
+    ended = np.zeros(n, dtype=bool)
+    for step in range(15):
+        for i in range(n):
+            for key in obs:
+                np.testing.assert_allclose(obs[key][i], single_obs[i][key], atol=1e-5)
+        act = actions(step, n)
+        obs, rewards, terminated, truncated, _ = vec.step(act)
+        for i, env in enumerate(singles):
+            if ended[i]:
+                single_obs[i], _ = env.reset()
+                assert rewards[i] == 0.0
+                continue
+            single_obs[i], reward, term, trunc, _ = env.step(act[i])
+            assert rewards[i] == pytest.approx(reward, abs=1e-5)
+            assert (terminated[i], truncated[i]) == (term, trunc)
+        ended = terminated | truncated
+    assert vec.observation_space.contains(obs)
+    vec.close()

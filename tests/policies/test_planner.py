@@ -1,0 +1,78 @@
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import crowdnav_geo  # noqa: F401
+from crowdnav_geo.envs.config import make_env_config
+from crowdnav_geo.envs.forecasting import HumanForecast
+from crowdnav_geo.envs.observation import CrowdObservation
+from crowdnav_geo.envs.state import CrowdState
+from crowdnav_geo.policies import GoalSeekingPlanner, PredictivePlanner, evaluate_planner
+
+
+def observation_with_human_ahead(forecast_offset):
+    """Robot at the origin, goal 4 m ahead in +x, a human 1 m ahead predicted to move by offset."""
+    state = CrowdState.build(
+        robot_position=np.zeros(2),
+        robot_velocity=np.zeros(2),
+        robot_radius=0.3,
+        preferred_speed=1.0,
+        heading=0.0,
+        goal=np.array([4.0, 0.0]),
+        human_positions=np.array([[1.2, 0.0]]),
+        human_velocities=np.zeros((1, 2)),
+        human_radii=np.array([0.3]),
+        human_present=np.ones(1, bool),
+    )
+    forecast = HumanForecast.empty(1)
+    steps = np.arange(1, 13)[:, None] / 12.0
+    forecast.mean[:, 0] = np.array([1.2, 0.0]) + steps * np.asarray(forecast_offset)
+    forecast.sigma[:] = 0.05
+    forecast.mask[:] = True
+    return CrowdObservation(make_env_config()).observe(state, forecast)
+
+
+def test_planner_avoids_a_pedestrian_ahead():
+    action = PredictivePlanner().act(observation_with_human_ahead([0.0, 0.0]))
+    assert np.hypot(*action) <= 1.0 + 1e-6
+    assert abs(action[1]) > 0.1  # it steers around rather than straight into the person
+    goal_action = GoalSeekingPlanner().act(observation_with_human_ahead([0.0, 0.0]))
+    np.testing.assert_allclose(goal_action, [1.0, 0.0])
+
+
+def test_planner_uses_the_forecast():
+    """A pedestrian predicted to walk off to +y should push the robot towards -y, and vice versa."""
+    up = PredictivePlanner().act(observation_with_human_ahead([0.0, 3.0]))
+    down = PredictivePlanner().act(observation_with_human_ahead([0.0, -3.0]))
+    assert up[1] < 0.0 < down[1]
+
+
+def test_predictive_planner_beats_goal_seeking_on_collisions():
+    env = gym.make("CrowdGeo-v0", config={"num_humans": 10})
+    predictive, _ = evaluate_planner(env, PredictivePlanner().act, episodes=6, seed=100)
+    goal, _ = evaluate_planner(env, GoalSeekingPlanner().act, episodes=6, seed=100)
+    env.close()
+    assert predictive["collision_rate"] <= goal["collision_rate"]
+    assert predictive["success_rate"] >= 0.5
+    assert predictive["forecast_pairs_scored"] > 0
+
+
+@pytest.mark.slow
+def test_sb3_ppo_smoke():
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    env = gym.make(
+        "CrowdGeo-v0", config={"num_humans": 5, "forecast": {"name": "constant_velocity"}}
+    )
+    model = PPO(
+        "MultiInputPolicy", env, n_steps=128, batch_size=64, n_epochs=1, seed=0, device="cpu"
+    )
+    model.learn(total_timesteps=256)
+    obs, _ = env.reset(seed=0)
+    action, _ = model.predict(obs, deterministic=True)
+    assert env.action_space.contains(action)
+    env.close()
