@@ -1,0 +1,233 @@
+"""Pedestrian behaviours: the base class, the registry and the social-force behaviour.
+
+A behaviour decides, once per force update, the velocity each force-driven pedestrian should have
+at the end of the update (the world turns it into a constant pymunk force), and for kinematic
+pedestrians where they are at any time. All arrays are complex ``x + 1j y``.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar, TypeVar
+
+import numpy as np
+
+from crowdnav_geo.crowd.config import CrowdConfig
+from crowdnav_geo.crowd.social_force import SocialForceModel, cap_speed
+from crowdnav_geo.errors import ConfigError
+
+if TYPE_CHECKING:
+    from crowdnav_geo.crowd.layout import ScenarioLayout
+    from crowdnav_geo.crowd.scenarios import Scenario
+
+
+@dataclass
+class AgentState:
+    """State of every agent at one instant (robots in rows ``[0, R)``, humans after).
+
+    Attributes:
+        time: [s].
+        positions: complex ``[R + H]`` m.
+        velocities: complex ``[R + H]`` m/s.
+        num_robots: R.
+    """
+
+    time: float
+    positions: np.ndarray
+    velocities: np.ndarray
+    num_robots: int
+
+    @property
+    def humans(self) -> tuple[np.ndarray, np.ndarray]:
+        """(positions, velocities) of the humans, complex ``[H]``."""
+        r = self.num_robots
+        return self.positions[r:], self.velocities[r:]
+
+
+class HumanBehavior(ABC):
+    """How a crowd's pedestrians move.
+
+    Args:
+        config: The crowd configuration.
+    """
+
+    name: ClassVar[str] = ""
+    #: True if pedestrians may enter, leave or become kinematic during an episode.
+    changes_presence: ClassVar[bool] = False
+
+    def __init__(self, config: CrowdConfig) -> None:
+        self.config = config
+        self.num_humans = 0
+
+    @abstractmethod
+    def reset(self, scenario: Scenario, layout: ScenarioLayout, rng: np.random.Generator) -> None:
+        """Start an episode on ``layout`` (whose humans are already in the world)."""
+
+    def kinematic(self) -> np.ndarray:
+        """``bool [H]``: pedestrians that are kinematic bodies now (default: none)."""
+        return np.zeros(self.num_humans, dtype=bool)
+
+    def present(self, time: float) -> np.ndarray:
+        """``bool [H]``: pedestrians in the scene at ``time`` [s] (default: all)."""
+        return np.ones(self.num_humans, dtype=bool)
+
+    def update(self, state: AgentState, rng: np.random.Generator) -> None:  # noqa: B027
+        """Called at the start of each control step (goal changes, mode switches)."""
+
+    @abstractmethod
+    def target_velocities(self, state: AgentState, horizon: float) -> np.ndarray:
+        """Velocity ``complex [H]`` m/s each force-driven pedestrian wants after ``horizon`` s."""
+
+    def kinematic_positions(self, time: float) -> np.ndarray:
+        """Where kinematic pedestrians are at ``time`` [s], complex ``[H]`` m (others: anything)."""
+        return np.zeros(self.num_humans, dtype=np.complex128)
+
+    def parked_positions(self) -> np.ndarray:
+        """Out-of-the-way positions ``complex [H]`` m for pedestrians not in the scene."""
+        return 1.0e4 + 10.0 * np.arange(self.num_humans) + 0j
+
+
+B = TypeVar("B", bound=type[HumanBehavior])
+
+#: name -> HumanBehavior subclass
+BEHAVIORS: dict[str, type[HumanBehavior]] = {}
+
+
+def register_behavior(cls: B) -> B:
+    """Class decorator: make ``cls`` available to :func:`make_behavior` under ``cls.name``."""
+    if not cls.name:
+        raise ValueError(f"{cls.__name__} needs a non-empty 'name'")
+    BEHAVIORS[cls.name] = cls
+    return cls
+
+
+def make_behavior(name: str, config: CrowdConfig) -> HumanBehavior:
+    """Instantiate a registered behaviour.
+
+    Raises:
+        ConfigError: ``name`` is unknown (the message lists the valid ones).
+    """
+    import crowdnav_geo.crowd.replay  # noqa: F401  (registers "replay")
+
+    if name not in BEHAVIORS:
+        raise ConfigError(
+            f"unknown pedestrian behaviour {name!r}; valid: {', '.join(sorted(BEHAVIORS))}"
+        )
+    return BEHAVIORS[name](config)
+
+
+def sample_desired_speeds(config: CrowdConfig, rng: np.random.Generator, count: int) -> np.ndarray:
+    """Desired speeds ``[count]`` m/s: Gaussian (HM95), clipped to ``[speed_min, 2 mean]``."""
+    sf = config.social_force
+    speeds = rng.normal(sf.desired_speed_mean, sf.desired_speed_std, size=count)
+    return np.clip(speeds, sf.desired_speed_min, 2 * sf.desired_speed_mean)
+
+
+class SocialForceCrowd:
+    """Shared state of social-force pedestrians: goals, speeds and the force model.
+
+    Used by :class:`SocialForceBehavior` for the whole crowd and by the replay behaviour for the
+    pedestrians that react to a robot.
+    """
+
+    def __init__(self, config: CrowdConfig, layout: ScenarioLayout, num_robots: int) -> None:
+        self.config = config
+        self.model = SocialForceModel(config.social_force, layout.all_wall_segments())
+        self.num_robots = num_robots
+        factor = config.social_force.robot_strength_factor if config.robot_visible else 0.0
+        self.robot_strength = np.full(num_robots, factor)
+        self._padding: np.ndarray | None = None
+        self._padding_key: bytes = b""
+
+    def padding(self, active: np.ndarray, sources_present: np.ndarray) -> np.ndarray:
+        """Cached :meth:`SocialForceModel.pair_padding` for humans as sources after the robots."""
+        key = active.tobytes() + sources_present.tobytes()
+        if self._padding is None or key != self._padding_key:
+            valid = active[:, None] & sources_present[None, :]
+            h = len(active)
+            valid[np.arange(h), self.num_robots + np.arange(h)] = False
+            if not self.config.robot_visible:
+                valid[:, : self.num_robots] = False
+            self._padding = np.where(valid, 0.0, 1.0e3)
+            self._padding_key = key
+        return self._padding
+
+    def velocities(
+        self,
+        state: AgentState,
+        targets: np.ndarray,
+        desired_speeds: np.ndarray,
+        max_speeds: np.ndarray,
+        active: np.ndarray,
+        sources_present: np.ndarray,
+        horizon: float,
+    ) -> np.ndarray:
+        """Capped velocity ``complex [H]`` after ``horizon`` s under the social force."""
+        positions, velocities = state.humans
+        acc = self.model.accelerations(
+            positions,
+            velocities,
+            targets,
+            desired_speeds,
+            state.positions,
+            state.velocities,
+            self._strength,
+            self.padding(active, sources_present),
+        )
+        return cap_speed(velocities + acc * horizon, max_speeds)
+
+    def prepare(self, num_humans: int) -> None:
+        """Fix the number of humans for the episode (sources are the robots, then the humans)."""
+        self._strength = np.concatenate([self.robot_strength, np.ones(num_humans)])
+
+
+@register_behavior
+class SocialForceBehavior(HumanBehavior):
+    """Every pedestrian walks to its goal under the Helbing & Molnár social force.
+
+    On arrival (within ``config.goal_tolerance``) a pedestrian gets a new goal from the scenario if
+    ``config.new_goal_on_arrival``, otherwise its desired speed drops to zero and it stands.
+    """
+
+    name = "social_force"
+
+    def reset(self, scenario: Scenario, layout: ScenarioLayout, rng: np.random.Generator) -> None:
+        """Take goals from ``layout`` and draw desired speeds from ``rng``."""
+        self.scenario = scenario
+        self.num_humans = len(layout.human_starts)
+        num_robots = len(layout.robot_starts)
+        self.crowd = SocialForceCrowd(self.config, layout, num_robots)
+        self.crowd.prepare(self.num_humans)
+        self.goals = layout.human_goals[:, 0] + 1j * layout.human_goals[:, 1]
+        if layout.desired_speeds is not None:
+            self.preferred_speeds = np.asarray(layout.desired_speeds, np.float64).copy()
+        else:
+            self.preferred_speeds = sample_desired_speeds(self.config, rng, self.num_humans)
+        self.desired_speeds = self.preferred_speeds.copy()
+        self.max_speeds = self.preferred_speeds * self.config.social_force.max_speed_factor
+        self._all = np.ones(self.num_humans, dtype=bool)
+        self._sources = np.ones(num_robots + self.num_humans, dtype=bool)
+
+    def update(self, state: AgentState, rng: np.random.Generator) -> None:
+        """Hand arrived pedestrians a new goal (or stop them)."""
+        positions, _ = state.humans
+        arrived = np.abs(self.goals - positions) < self.config.goal_tolerance
+        if not arrived.any():
+            return
+        if self.config.new_goal_on_arrival:
+            index = np.flatnonzero(arrived)
+            xy = np.column_stack([positions[index].real, positions[index].imag])
+            goals = np.column_stack([self.goals[index].real, self.goals[index].imag])
+            new = self.scenario.new_goals(rng, xy, goals)
+            self.goals[index] = new[:, 0] + 1j * new[:, 1]
+        else:
+            self.desired_speeds[arrived] = 0.0
+
+    def target_velocities(self, state: AgentState, horizon: float) -> np.ndarray:
+        """Social-force velocity of every pedestrian after ``horizon`` s."""
+        positions, _ = state.humans
+        targets = self.scenario.steering_targets(positions, self.goals)
+        return self.crowd.velocities(
+            state, targets, self.desired_speeds, self.max_speeds, self._all, self._sources, horizon
+        )

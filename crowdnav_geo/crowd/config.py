@@ -1,0 +1,159 @@
+"""Typed configuration of a simulated crowd. Every field states its unit."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+from crowdnav_geo.errors import ConfigError
+
+
+def _check_positive(owner: object, names: tuple[str, ...], *, allow_zero: bool = False) -> None:
+    for name in names:
+        value = getattr(owner, name)
+        ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
+        if not ok:
+            bound = ">= 0" if allow_zero else "> 0"
+            raise ConfigError(f"{type(owner).__name__}.{name} must be {bound}, got {value!r}")
+
+
+@dataclass
+class SocialForceConfig:
+    """Constants of the Helbing & Molnár (1995) social-force model with its anisotropic weight.
+
+    Defaults are the values of D. Helbing and P. Molnár, "Social force model for pedestrian
+    dynamics", Phys. Rev. E 51, 4282 (1995), unless stated otherwise.
+    """
+
+    relaxation_time: float = 0.5  # [s] tau, time to reach the desired velocity (HM95)
+    desired_speed_mean: float = 1.34  # [m/s] mean of the Gaussian desired speeds (HM95)
+    desired_speed_std: float = 0.26  # [m/s] standard deviation of the desired speeds (HM95)
+    desired_speed_min: float = 0.5  # [m/s] lower clip of sampled desired speeds (ours)
+    max_speed_factor: float = 1.3  # v_max = 1.3 v0 (HM95)
+    pedestrian_strength: float = 2.1  # [m^2/s^2] V0 of the pedestrian potential (HM95)
+    pedestrian_range: float = 0.3  # [m] sigma of the pedestrian potential (HM95)
+    step_time: float = 2.0  # [s] Delta t of the other's step in the elliptical potential (HM95)
+    wall_strength: float = 10.0  # [m^2/s^2] U0 of the wall potential (HM95)
+    wall_range: float = 0.2  # [m] R of the wall potential (HM95)
+    field_of_view: float = 200.0  # [deg] 2 phi, the angle of full sensitivity (HM95)
+    out_of_view_factor: float = 0.5  # c, weight of forces from behind (HM95)
+    robot_strength_factor: float = (
+        1.0  # multiplies V0 for a visible robot (ours; 1 = like a person)
+    )
+
+    def __post_init__(self) -> None:
+        _check_positive(
+            self,
+            (
+                "relaxation_time",
+                "desired_speed_mean",
+                "desired_speed_min",
+                "max_speed_factor",
+                "pedestrian_range",
+                "step_time",
+                "wall_range",
+                "field_of_view",
+            ),
+        )
+        _check_positive(
+            self,
+            (
+                "desired_speed_std",
+                "pedestrian_strength",
+                "wall_strength",
+                "out_of_view_factor",
+                "robot_strength_factor",
+            ),
+            allow_zero=True,
+        )
+        if self.field_of_view > 360.0:
+            raise ConfigError(
+                f"SocialForceConfig.field_of_view must be <= 360, got {self.field_of_view}"
+            )
+
+
+@dataclass
+class LayoutConfig:
+    """Sizes of the built-in scenarios."""
+
+    circle_radius: float = 4.0  # [m] circle crossing (CrowdNav's 4 m)
+    square_width: float = 10.0  # [m] square crossing (CrowdNav's 10 m)
+    corridor_length: float = 16.0  # [m] bidirectional corridor
+    corridor_width: float = 4.0  # [m]
+    room_length: float = 12.0  # [m] doorway: two rooms side by side, this long in total
+    room_width: float = 8.0  # [m]
+    door_width: float = 1.2  # [m] gap in the wall between the rooms
+    spawn_noise: float = 0.5  # [m] half-width of the uniform noise on circle-crossing spawns
+
+    def __post_init__(self) -> None:
+        _check_positive(self, tuple(f.name for f in fields(self) if f.name != "spawn_noise"))
+        _check_positive(self, ("spawn_noise",), allow_zero=True)
+
+
+@dataclass
+class ReplayConfig:
+    """Dataset replay of an ETH/UCY recording (scenarios ``replay_<scene>``)."""
+
+    data_root: str | None = None  # folder with all_data/ (default: $CROWDGEO_DATA, then the cache)
+    start_time: float | None = None  # [s] recording time of the episode start (None: random)
+    window: float = 60.0  # [s] pedestrians entering within this long after the start are simulated
+    reactive: bool = False  # switch to social force near a robot, then rejoin the recorded path
+    reactive_radius: float = 1.5  # [m] robot distance that switches a pedestrian to social force
+    rejoin_radius: float = 2.0  # [m] robot distance beyond which it heads back to its path
+    rejoin_lead: float = 1.2  # [s] it steers at its recorded position this far in the future
+    rejoin_tolerance: float = 0.15  # [m] within this of the recorded position it replays again
+
+    def __post_init__(self) -> None:
+        _check_positive(self, ("window", "reactive_radius", "rejoin_lead", "rejoin_tolerance"))
+        if self.rejoin_radius < self.reactive_radius:
+            raise ConfigError(
+                f"ReplayConfig.rejoin_radius ({self.rejoin_radius}) must be >= reactive_radius "
+                f"({self.reactive_radius})"
+            )
+
+
+@dataclass
+class CrowdConfig:
+    """A crowd, its robots and the world they share.
+
+    The control step ``dt`` is split into ``physics_substeps`` equal pymunk sub-steps; the social
+    force is evaluated and re-applied on every sub-step.
+    """
+
+    scenario: str = "circle_crossing"  # a name from available_scenarios()
+    num_humans: int = 5  # pedestrians (replay scenarios take theirs from the recording)
+    num_robots: int = 1  # robots (reset(num_robots=...) overrides it)
+    dt: float = 0.4  # [s] control step (the forecaster's frame period by default)
+    physics_substeps: int = 2  # pymunk sub-steps per control step (0.2 s each by default)
+    force_updates: int = 1  # behaviour (social-force) evaluations per control step
+    frame_period: float = 0.4  # [s] period of the history frames handed to the forecaster
+    history_frames: int = 20  # frames kept in the history ring buffer
+    human_radius: float = 0.3  # [m]
+    robot_radius: float = 0.3  # [m]
+    human_mass: float = 80.0  # [kg] (HM95's typical pedestrian)
+    robot_mass: float = 80.0  # [kg]
+    robot_visible: bool = True  # False: pedestrians ignore the robot (CrowdNav's invisible robot)
+    goal_tolerance: float = 0.3  # [m] a pedestrian within this of its goal has arrived
+    new_goal_on_arrival: bool = True  # an arrived pedestrian gets a new goal (else it stops)
+    spawn_clearance: float = 0.1  # [m] extra gap between spawned bodies and to walls
+    social_force: SocialForceConfig = field(default_factory=SocialForceConfig)
+    layout: LayoutConfig = field(default_factory=LayoutConfig)
+    replay: ReplayConfig = field(default_factory=ReplayConfig)
+
+    def __post_init__(self) -> None:
+        _check_positive(
+            self,
+            ("dt", "frame_period", "human_radius", "robot_radius", "human_mass", "robot_mass"),
+        )
+        _check_positive(self, ("goal_tolerance", "spawn_clearance"), allow_zero=True)
+        for name in ("num_humans", "num_robots"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"CrowdConfig.{name} must be >= 0, got {getattr(self, name)}")
+        for name in ("physics_substeps", "force_updates", "history_frames"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"CrowdConfig.{name} must be >= 1, got {getattr(self, name)}")
+
+    @property
+    def physics_dt(self) -> float:
+        """Length of one pymunk sub-step [s]."""
+        return self.dt / self.physics_substeps

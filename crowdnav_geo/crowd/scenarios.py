@@ -1,0 +1,413 @@
+"""Scenario generators, seeded from the caller's ``np.random.Generator``, with a registry by name.
+
+Adding a scenario means writing a :class:`Scenario` subclass decorated with
+:func:`register_scenario`; :func:`make_scenario` then finds it by its ``name``.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from typing import TYPE_CHECKING, ClassVar, TypeVar
+
+import numpy as np
+
+from crowdnav_geo.crowd.config import CrowdConfig
+from crowdnav_geo.crowd.layout import ScenarioLayout, place_without_overlap
+from crowdnav_geo.errors import ConfigError
+
+if TYPE_CHECKING:
+    from crowdnav_geo.crowd.behavior import HumanBehavior
+
+
+class Scenario(ABC):
+    """Builds the walls, spawns and goals of an episode.
+
+    Args:
+        config: The crowd configuration (sizes are in ``config.layout``).
+    """
+
+    name: ClassVar[str] = ""
+
+    def __init__(self, config: CrowdConfig) -> None:
+        self.config = config
+
+    @abstractmethod
+    def generate(
+        self, rng: np.random.Generator, num_humans: int, num_robots: int
+    ) -> ScenarioLayout:
+        """Return a fresh, validated layout drawn from ``rng``."""
+
+    def new_goals(
+        self, rng: np.random.Generator, positions: np.ndarray, goals: np.ndarray
+    ) -> np.ndarray:
+        """Goals ``[k, 2]`` m for pedestrians at ``positions [k, 2]`` that reached ``goals [k, 2]``.
+
+        The default sends them back to where they came from, mirrored through the origin.
+        """
+        return np.asarray(-goals)
+
+    def steering_targets(self, positions: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """Point each pedestrian walks towards now (complex ``[H]`` m); the default is its goal."""
+        return goals
+
+    def make_behavior(self) -> HumanBehavior:
+        """The pedestrian behaviour this scenario runs (social force unless overridden)."""
+        from crowdnav_geo.crowd.behavior import make_behavior
+
+        return make_behavior("social_force", self.config)
+
+    def _place(
+        self,
+        rng: np.random.Generator,
+        proposal: object,
+        count: int,
+        radius: float,
+        layout: ScenarioLayout,
+        occupied: np.ndarray | None = None,
+        occupied_radius: float = 0.0,
+        what: str = "human",
+    ) -> np.ndarray:
+        return place_without_overlap(
+            rng,
+            proposal,  # type: ignore[arg-type]
+            count,
+            radius,
+            layout,
+            occupied=occupied,
+            occupied_radius=occupied_radius,
+            clearance=self.config.spawn_clearance,
+            what=what,
+            where=f"scenario {self.name!r}",
+        )
+
+
+S = TypeVar("S", bound=type[Scenario])
+
+#: name -> Scenario subclass
+SCENARIOS: dict[str, type[Scenario]] = {}
+
+
+def register_scenario(cls: S) -> S:
+    """Class decorator: make ``cls`` available to :func:`make_scenario` under ``cls.name``."""
+    if not cls.name:
+        raise ValueError(f"{cls.__name__} needs a non-empty 'name'")
+    SCENARIOS[cls.name] = cls
+    return cls
+
+
+def available_scenarios() -> list[str]:
+    """Names accepted by :func:`make_scenario`, sorted."""
+    _load_builtin()
+    return sorted(SCENARIOS)
+
+
+def make_scenario(name: str, config: CrowdConfig | None = None) -> Scenario:
+    """Instantiate a registered scenario.
+
+    Raises:
+        ConfigError: ``name`` is unknown (the message lists the valid ones).
+    """
+    _load_builtin()
+    if name not in SCENARIOS:
+        raise ConfigError(f"unknown scenario {name!r}; valid: {', '.join(sorted(SCENARIOS))}")
+    return SCENARIOS[name](config or CrowdConfig(scenario=name))
+
+
+def _load_builtin() -> None:
+    # The replay scenarios live beside the replay behaviour; importing registers them.
+    import crowdnav_geo.crowd.replay  # noqa: F401
+
+
+def _uniform_box(x_range: tuple[float, float], y_range: tuple[float, float]) -> object:
+    def propose(rng: np.random.Generator, k: int) -> np.ndarray:
+        return np.column_stack([rng.uniform(*x_range, size=k), rng.uniform(*y_range, size=k)])
+
+    return propose
+
+
+def _robots_on_circle(num_robots: int, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    angles = -math.pi / 2 + 2 * math.pi * np.arange(num_robots) / max(num_robots, 1)
+    starts = radius * np.column_stack([np.cos(angles), np.sin(angles)])
+    return starts, -starts
+
+
+@register_scenario
+class CircleCrossingScenario(Scenario):
+    """CrowdNav's circle crossing: everyone starts on a circle and walks to the opposite point.
+
+    Humans spawn at a uniform angle on a circle of ``layout.circle_radius`` (4 m) plus uniform noise
+    of ``±layout.spawn_noise`` in x and y; the goal is the start mirrored through the centre. Robot
+    ``i`` starts at angle ``-90° + 360° i / R`` (robot 0 at ``(0, -r)``) and heads for the opposite
+    point. There are no walls.
+    """
+
+    name = "circle_crossing"
+
+    def generate(
+        self, rng: np.random.Generator, num_humans: int, num_robots: int
+    ) -> ScenarioLayout:
+        """Return circle-crossing spawns and goals drawn from ``rng``."""
+        radius, noise = self.config.layout.circle_radius, self.config.layout.spawn_noise
+        layout = ScenarioLayout()
+        layout.robot_starts, layout.robot_goals = _robots_on_circle(num_robots, radius)
+
+        def propose(rng: np.random.Generator, k: int) -> np.ndarray:
+            angle = rng.uniform(0.0, 2 * math.pi, size=k)
+            jitter = rng.uniform(-noise, noise, size=(k, 2))
+            return radius * np.column_stack([np.cos(angle), np.sin(angle)]) + jitter
+
+        # Goals mirror starts, so keeping starts apart also keeps goals apart.
+        robots = np.concatenate([layout.robot_starts, layout.robot_goals])
+        starts = self._place(
+            rng,
+            propose,
+            num_humans,
+            self.config.human_radius,
+            layout,
+            robots,
+            self.config.robot_radius,
+        )
+        layout.human_starts, layout.human_goals = starts, -starts
+        return layout
+
+    def new_goals(
+        self, rng: np.random.Generator, positions: np.ndarray, goals: np.ndarray
+    ) -> np.ndarray:
+        """Walk back across the circle from where they are, with fresh noise."""
+        noise = self.config.layout.spawn_noise
+        return np.asarray(-positions + rng.uniform(-noise, noise, size=positions.shape))
+
+
+@register_scenario
+class SquareCrossingScenario(Scenario):
+    """CrowdNav's square crossing: start on a random side of a square, goal on the other side.
+
+    A human starts at ``x = ±U(0, w/2)``, ``y = U(-w/2, w/2)`` and its goal has the opposite sign of
+    ``x`` (``w = layout.square_width``, 10 m). Robots cross it as in circle crossing.
+    """
+
+    name = "square_crossing"
+
+    def _side_points(self, rng: np.random.Generator, k: int, sign: np.ndarray) -> np.ndarray:
+        width = self.config.layout.square_width
+        return np.column_stack(
+            [sign * rng.uniform(0, width / 2, size=k), rng.uniform(-width / 2, width / 2, size=k)]
+        )
+
+    def generate(
+        self, rng: np.random.Generator, num_humans: int, num_robots: int
+    ) -> ScenarioLayout:
+        """Return square-crossing spawns and goals drawn from ``rng``."""
+        width = self.config.layout.square_width
+        layout = ScenarioLayout()
+        layout.robot_starts, layout.robot_goals = _robots_on_circle(num_robots, width / 2 - 1.0)
+        robots = np.concatenate([layout.robot_starts, layout.robot_goals])
+        signs = np.where(rng.random(num_humans) < 0.5, -1.0, 1.0)
+        starts, goals = np.zeros((num_humans, 2)), np.zeros((num_humans, 2))
+        for sign in (-1.0, 1.0):
+            chosen = np.flatnonzero(signs == sign)
+            side = np.full(1, sign)
+            starts[chosen] = self._place(
+                rng,
+                lambda r, k, s=side: self._side_points(r, k, np.repeat(s, k)),
+                len(chosen),
+                self.config.human_radius,
+                layout,
+                np.concatenate([robots, starts[signs != sign]]),
+                self.config.robot_radius,
+            )
+            goals[chosen] = self._place(
+                rng,
+                lambda r, k, s=side: self._side_points(r, k, np.repeat(-s, k)),
+                len(chosen),
+                self.config.human_radius,
+                layout,
+                np.concatenate([robots, goals[signs != sign]]),
+                self.config.robot_radius,
+                what="human goal",
+            )
+        layout.human_starts, layout.human_goals = starts, goals
+        return layout
+
+    def new_goals(
+        self, rng: np.random.Generator, positions: np.ndarray, goals: np.ndarray
+    ) -> np.ndarray:
+        """A fresh point on the other side of the square."""
+        sign = np.where(positions[:, 0] >= 0, -1.0, 1.0)
+        return self._side_points(rng, len(positions), sign)
+
+
+def _wall_box(x0: float, x1: float, y0: float, y1: float) -> list[list[list[float]]]:
+    return [
+        [[x0, y0], [x1, y0]],
+        [[x1, y0], [x1, y1]],
+        [[x1, y1], [x0, y1]],
+        [[x0, y1], [x0, y0]],
+    ]
+
+
+@register_scenario
+class CorridorScenario(Scenario):
+    """A bidirectional corridor: two long walls, pedestrians walking both ways.
+
+    The corridor spans ``x in [-L/2, L/2]``, ``y in [-W/2, W/2]`` (``layout.corridor_length``,
+    ``layout.corridor_width``), open at both ends. Even-numbered humans walk towards +x, odd ones
+    towards -x; each starts anywhere along it and aims at a point 0.5 m before the far end. Robots
+    start near one end (even robots at -x) and cross to the other.
+    """
+
+    name = "corridor"
+
+    def _walls(self) -> np.ndarray:
+        half_l, half_w = (
+            self.config.layout.corridor_length / 2,
+            self.config.layout.corridor_width / 2,
+        )
+        return np.array(
+            [[[-half_l, -half_w], [half_l, -half_w]], [[-half_l, half_w], [half_l, half_w]]]
+        )
+
+    def _end_points(self, rng: np.random.Generator, k: int, sign: np.ndarray) -> np.ndarray:
+        half_l, half_w = (
+            self.config.layout.corridor_length / 2,
+            self.config.layout.corridor_width / 2,
+        )
+        margin = self.config.human_radius + self.config.spawn_clearance + 0.05
+        y = rng.uniform(-half_w + margin, half_w - margin, size=k)
+        return np.column_stack([sign * (half_l - 0.5), y])
+
+    def generate(
+        self, rng: np.random.Generator, num_humans: int, num_robots: int
+    ) -> ScenarioLayout:
+        """Return corridor walls, spawns and goals drawn from ``rng``."""
+        half_l, half_w = (
+            self.config.layout.corridor_length / 2,
+            self.config.layout.corridor_width / 2,
+        )
+        layout = ScenarioLayout(walls=self._walls())
+        robot_sign = np.where(np.arange(num_robots) % 2 == 0, -1.0, 1.0)
+        end = half_l - 1.0
+        starts_r: list[np.ndarray] = []
+        goals_r: list[np.ndarray] = []
+        for i in range(num_robots):
+            box_start = _uniform_box(
+                (robot_sign[i] * end - 0.5, robot_sign[i] * end + 0.5), (-half_w, half_w)
+            )
+            box_goal = _uniform_box(
+                (-robot_sign[i] * end - 0.5, -robot_sign[i] * end + 0.5), (-half_w, half_w)
+            )
+            radius = self.config.robot_radius
+            occupied = np.array(starts_r).reshape(-1, 2)
+            starts_r.append(
+                self._place(rng, box_start, 1, radius, layout, occupied, radius, "robot")[0]
+            )
+            occupied = np.array(goals_r).reshape(-1, 2)
+            goals_r.append(
+                self._place(rng, box_goal, 1, radius, layout, occupied, radius, "robot goal")[0]
+            )
+        layout.robot_starts = np.array(starts_r).reshape(-1, 2)
+        layout.robot_goals = np.array(goals_r).reshape(-1, 2)
+        robots = np.concatenate([layout.robot_starts, layout.robot_goals])
+        starts = self._place(
+            rng,
+            _uniform_box((-half_l + 0.5, half_l - 0.5), (-half_w, half_w)),
+            num_humans,
+            self.config.human_radius,
+            layout,
+            robots,
+            self.config.robot_radius,
+        )
+        sign = np.where(np.arange(num_humans) % 2 == 0, 1.0, -1.0)
+        layout.human_starts = starts
+        layout.human_goals = self._end_points(rng, num_humans, sign)
+        return layout
+
+    def new_goals(
+        self, rng: np.random.Generator, positions: np.ndarray, goals: np.ndarray
+    ) -> np.ndarray:
+        """Turn round: a point before the opposite end."""
+        return self._end_points(rng, len(goals), -np.sign(goals[:, 0]))
+
+
+@register_scenario
+class DoorwayScenario(Scenario):
+    """A bottleneck: two rooms joined by one door, pedestrians crossing both ways.
+
+    The rooms fill ``x in [-L/2, L/2]``, ``y in [-W/2, W/2]`` (``layout.room_length``,
+    ``layout.room_width``), closed by walls, with a dividing wall at ``x = 0`` that has a gap of
+    ``layout.door_width`` centred on ``y = 0``. Two of every three humans go left to right, the
+    third right to left; robots go left to right. A pedestrian still in the wrong room steers at a
+    point 0.6 m past the door (at its own height, clipped to the gap) and then at its goal.
+    """
+
+    name = "doorway"
+
+    def _walls(self) -> np.ndarray:
+        lay = self.config.layout
+        half_l, half_w, half_d = lay.room_length / 2, lay.room_width / 2, lay.door_width / 2
+        walls = _wall_box(-half_l, half_l, -half_w, half_w)
+        walls += [[[0.0, -half_w], [0.0, -half_d]], [[0.0, half_d], [0.0, half_w]]]
+        return np.array(walls, dtype=np.float64)
+
+    def _room(self, sign: float) -> object:
+        lay = self.config.layout
+        half_l, half_w = lay.room_length / 2, lay.room_width / 2
+        x_range = (0.3, half_l - 0.3) if sign > 0 else (-half_l + 0.3, -0.3)
+        return _uniform_box(x_range, (-half_w + 0.3, half_w - 0.3))
+
+    def generate(
+        self, rng: np.random.Generator, num_humans: int, num_robots: int
+    ) -> ScenarioLayout:
+        """Return doorway walls, spawns and goals drawn from ``rng``."""
+        layout = ScenarioLayout(walls=self._walls())
+        r_human, r_robot = self.config.human_radius, self.config.robot_radius
+        layout.robot_starts = self._place(
+            rng, self._room(-1), num_robots, r_robot, layout, what="robot"
+        )
+        layout.robot_goals = self._place(
+            rng, self._room(1), num_robots, r_robot, layout, what="robot goal"
+        )
+        robots = np.concatenate([layout.robot_starts, layout.robot_goals])
+        sign = np.where(np.arange(num_humans) % 3 == 2, 1.0, -1.0)  # side each human starts on
+        starts, goals = np.zeros((num_humans, 2)), np.zeros((num_humans, 2))
+        for side in (-1.0, 1.0):
+            chosen = np.flatnonzero(sign == side)
+            starts[chosen] = self._place(
+                rng,
+                self._room(side),
+                len(chosen),
+                r_human,
+                layout,
+                np.concatenate([robots, starts[sign != side]]),
+                r_robot,
+            )
+            goals[chosen] = self._place(
+                rng,
+                self._room(-side),
+                len(chosen),
+                r_human,
+                layout,
+                np.concatenate([robots, goals[sign != side]]),
+                r_robot,
+                what="human goal",
+            )
+        layout.human_starts, layout.human_goals = starts, goals
+        return layout
+
+    def new_goals(
+        self, rng: np.random.Generator, positions: np.ndarray, goals: np.ndarray
+    ) -> np.ndarray:
+        """A fresh point in the other room."""
+        out = np.zeros_like(goals)
+        for i, x in enumerate(goals[:, 0]):
+            out[i] = np.asarray(self._room(-1.0 if x > 0 else 1.0)(rng, 1))[0]  # type: ignore[operator]
+        return out
+
+    def steering_targets(self, positions: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """Aim through the door while still in the wrong room."""
+        lay = self.config.layout
+        half_gap = max(lay.door_width / 2 - self.config.human_radius, 0.0)
+        wrong_room = positions.real * goals.real < 0
+        through = np.sign(goals.real) * 0.6 + 1j * np.clip(positions.imag, -half_gap, half_gap)
+        return np.where(wrong_room, through, goals)

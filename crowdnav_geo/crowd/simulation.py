@@ -1,0 +1,434 @@
+"""The :class:`CrowdSimulation` facade: one object that the environments step.
+
+One control step (``config.dt``, 0.4 s by default) is split into ``config.physics_substeps`` pymunk
+sub-steps (2 by default, so 0.2 s each). The pedestrians' behaviour is evaluated
+``config.force_updates`` times per control step (once by default, as PySocialForce does at its
+0.4 s step); its force is held and re-applied on every sub-step in between, because pymunk clears
+forces after each ``space.step``. Robots are dynamic bodies whose velocity is set to the command on
+every sub-step; pymunk resolves every contact and reports it as a :class:`Collision`.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from crowdnav_geo.config import apply_overrides
+from crowdnav_geo.crowd.behavior import AgentState, HumanBehavior
+from crowdnav_geo.crowd.config import CrowdConfig
+from crowdnav_geo.crowd.layout import ScenarioLayout, validate_layout
+from crowdnav_geo.crowd.scenarios import Scenario, make_scenario
+from crowdnav_geo.errors import ConfigError, SimulationError
+from crowdnav_geo.sim.history import HistoryBuffer
+from crowdnav_geo.sim.world import AgentKind, Collision, World
+
+_TIME_EPS_S = 1e-9
+
+
+@dataclass(frozen=True)
+class HumanStates:
+    """Pedestrians at the current time (``H`` is fixed per episode).
+
+    Attributes:
+        positions: ``[H, 2]`` m (absent pedestrians are parked far away, x >= 1e4 m).
+        velocities: ``[H, 2]`` m/s.
+        radii: ``[H]`` m.
+        present: ``bool [H]`` in the scene now.
+        goals: ``[H, 2]`` m current goals (replayed pedestrians: their last recorded position).
+    """
+
+    positions: np.ndarray
+    velocities: np.ndarray
+    radii: np.ndarray
+    present: np.ndarray
+    goals: np.ndarray
+
+
+@dataclass(frozen=True)
+class RobotStates:
+    """Robots at the current time.
+
+    Attributes:
+        positions: ``[R, 2]`` m.
+        velocities: ``[R, 2]`` m/s.
+        radii: ``[R]`` m.
+        goals: ``[R, 2]`` m.
+    """
+
+    positions: np.ndarray
+    velocities: np.ndarray
+    radii: np.ndarray
+    goals: np.ndarray
+
+
+def _xy(values: np.ndarray) -> np.ndarray:
+    return np.column_stack([values.real, values.imag])
+
+
+def _complex(xy: np.ndarray) -> np.ndarray:
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    return np.asarray(xy[:, 0] + 1j * xy[:, 1])
+
+
+class CrowdSimulation:
+    """Pedestrians, robots and walls in one pymunk world, stepped at the control rate.
+
+    Args:
+        config: A :class:`CrowdConfig`, or a dict of overrides of the default one.
+
+    Example:
+        >>> sim = CrowdSimulation({"num_humans": 5})
+        >>> sim.reset(np.random.default_rng(0))
+        >>> collisions = sim.step(np.zeros((1, 2)))
+        >>> sim.humans.positions.shape
+        (5, 2)
+    """
+
+    def __init__(self, config: CrowdConfig | Mapping[str, Any] | None = None) -> None:
+        if isinstance(config, CrowdConfig):
+            self.config = config
+        else:
+            self.config = apply_overrides(CrowdConfig(), config, where="crowd config")
+        cfg = self.config
+        if cfg.physics_substeps % cfg.force_updates:
+            raise ConfigError(
+                f"crowd config: physics_substeps ({cfg.physics_substeps}) must be a multiple of "
+                f"force_updates ({cfg.force_updates})"
+            )
+        self.scenario: Scenario = make_scenario(cfg.scenario, cfg)
+        self._world: World | None = None
+        self.history = HistoryBuffer(cfg.history_frames, 0)
+
+    # ------------------------------------------------------------------ episode
+    def reset(
+        self,
+        rng: np.random.Generator,
+        num_robots: int | None = None,
+        layout: ScenarioLayout | None = None,
+    ) -> None:
+        """Build a new episode: walls, humans, robots and goals.
+
+        Args:
+            rng: Source of every random draw of the episode (spawns, goals, speeds).
+            num_robots: Robots in the episode (default ``config.num_robots``).
+            layout: Use this layout instead of drawing one from the scenario.
+
+        Raises:
+            SimulationError: Spawns that cannot be placed, overlap, or goals inside walls.
+        """
+        cfg = self.config
+        num_robots = cfg.num_robots if num_robots is None else num_robots
+        if num_robots < 0:
+            raise ConfigError(f"num_robots must be >= 0, got {num_robots}")
+        self._rng = rng
+        if layout is None:
+            layout = self.scenario.generate(rng, cfg.num_humans, num_robots)
+        validate_layout(
+            layout, cfg.human_radius, cfg.robot_radius, where=f"scenario {cfg.scenario!r}"
+        )
+        self.layout = layout
+        self.num_robots = len(layout.robot_starts)
+        behavior = self.scenario.make_behavior()
+        world = World(cfg.physics_dt)
+        world.add_walls(layout.walls, layout.obstacles)
+        world.add_agents(
+            AgentKind.ROBOT,
+            layout.robot_starts,
+            np.full(self.num_robots, cfg.robot_radius),
+            np.full(self.num_robots, cfg.robot_mass),
+        )
+        num_humans = len(layout.human_starts)
+        world.add_agents(
+            AgentKind.HUMAN,
+            layout.human_starts,
+            np.full(num_humans, cfg.human_radius),
+            np.full(num_humans, cfg.human_mass),
+        )
+        self._world = world
+        self._behavior: HumanBehavior = behavior
+        behavior.reset(self.scenario, layout, rng)
+        self._robot_goals = np.asarray(layout.robot_goals, np.float64).reshape(-1, 2).copy()
+        self._human_radii = np.full(num_humans, cfg.human_radius)
+        self._robot_radii = np.full(self.num_robots, cfg.robot_radius)
+        self._kinematic = np.zeros(num_humans, dtype=bool)
+        self._apply_presence(behavior.present(0.0))
+        self._sync_kinematic()
+        self._positions, self._velocities = world.read_state_complex()
+        self._command = np.zeros(self.num_robots, dtype=np.complex128)
+        self._forces = np.zeros(world.num_rows, dtype=np.complex128)
+        horizon = cfg.physics_dt * (cfg.physics_substeps // cfg.force_updates)
+        self._force_scale = world.masses[self.num_robots :] / horizon
+        self.history = HistoryBuffer(cfg.history_frames, num_humans)
+        self.history.append(_xy(self._positions[self.num_robots :]), self._present)
+        self._next_frame = cfg.frame_period
+        self._cache: dict[str, Any] = {}
+
+    def _require_world(self) -> World:
+        if self._world is None:
+            raise SimulationError("call reset(rng) before stepping the simulation")
+        return self._world
+
+    def _apply_presence(self, present: np.ndarray) -> None:
+        """Park pedestrians that left and bring in those that entered."""
+        world = self._require_world()
+        r = self.num_robots
+        previous = getattr(self, "_present", None)
+        self._present = present.copy()
+        if previous is None:
+            changed_out = np.flatnonzero(~present)
+            changed_in = np.zeros(0, dtype=np.int64)
+        else:
+            changed_out = np.flatnonzero(previous & ~present)
+            changed_in = np.flatnonzero(~previous & present)
+        if len(changed_out):
+            world.teleport(r + changed_out, _xy(self._behavior.parked_positions()[changed_out]))
+        if len(changed_in):
+            entry = self._behavior.kinematic_positions(world.time)[changed_in]
+            world.teleport(r + changed_in, _xy(entry))
+
+    def _sync_kinematic(self) -> None:
+        kinematic = self._behavior.kinematic()
+        if np.array_equal(kinematic, self._kinematic):
+            return
+        world = self._require_world()
+        for i in np.flatnonzero(kinematic != self._kinematic):
+            world.set_kinematic(self.num_robots + int(i), bool(kinematic[i]))
+        self._kinematic = kinematic.copy()
+
+    # ------------------------------------------------------------------ stepping
+    def _check_command(self, robot_velocities: Any) -> np.ndarray:
+        command = np.asarray(robot_velocities, dtype=np.float64)
+        if command.shape != (self.num_robots, 2):
+            raise SimulationError(
+                f"robot_velocities must have shape [{self.num_robots}, 2] (m/s), "
+                f"got {command.shape}"
+            )
+        if math.isfinite(abs(command.sum())):
+            return np.asarray(command[:, 0] + 1j * command[:, 1])
+        finite = np.isfinite(command)
+        if not finite.all():
+            bad = int(np.flatnonzero(~finite.all(axis=1))[0])
+            raise SimulationError(
+                f"robot_velocities[{bad}] = {command[bad].tolist()} is not finite (NaN or inf)"
+            )
+        return np.asarray(command[:, 0] + 1j * command[:, 1])
+
+    def step(self, robot_velocities: Any) -> list[Collision]:
+        """Advance one control step with the robots driven at ``robot_velocities``.
+
+        Args:
+            robot_velocities: ``[R, 2]`` m/s, held for the whole step.
+
+        Returns:
+            Collisions that began during the step, in the order pymunk found them.
+
+        Raises:
+            SimulationError: A command of the wrong shape or with NaN/inf, or a state that became
+                non-finite.
+        """
+        world = self._require_world()
+        cfg = self.config
+        command = self._check_command(robot_velocities)
+        self._command = command
+        behavior = self._behavior
+        r = self.num_robots
+        behavior.update(AgentState(world.time, self._positions, self._velocities, r), self._rng)
+        if behavior.changes_presence:
+            present = behavior.present(world.time)
+            if not np.array_equal(present, self._present):
+                self._apply_presence(present)
+                self._positions, self._velocities = world.read_state_complex()
+            self._sync_kinematic()
+        kinematic = self._kinematic
+        any_kinematic = behavior.changes_presence and bool(kinematic.any())
+        h = cfg.physics_dt
+        substeps = cfg.physics_substeps // cfg.force_updates
+        horizon = h * substeps
+        forces = self._forces
+        for _ in range(cfg.force_updates):
+            state = AgentState(world.time, self._positions, self._velocities, r)
+            targets = behavior.target_velocities(state, horizon)
+            human_forces = (targets - self._velocities[r:]) * self._force_scale
+            if any_kinematic:
+                human_forces[kinematic] = 0.0
+            forces[r:] = human_forces
+            for _ in range(substeps):
+                velocities = self._velocities
+                velocities[:r] = command
+                if any_kinematic:
+                    ahead = behavior.kinematic_positions(world.time + h)
+                    humans = velocities[r:]
+                    humans[kinematic] = (ahead[kinematic] - self._positions[r:][kinematic]) / h
+                previous = self._positions
+                world.substep(velocities, forces)
+                self._positions, self._velocities = world.read_state_complex()
+                self._record_frames(previous, world.time - h, world.time)
+        if not math.isfinite(abs(self._positions.sum() + self._velocities.sum())):
+            self._raise_non_finite()
+        self._cache.clear()
+        return world.pop_collisions()
+
+    def _raise_non_finite(self) -> None:
+        bad_rows = ~(np.isfinite(self._positions) & np.isfinite(self._velocities))
+        if not bad_rows.any():  # the sums overflowed: absurd but finite values
+            bad_rows = np.abs(self._positions) > 1e150
+        bad = int(np.flatnonzero(bad_rows)[0]) if bad_rows.any() else 0
+        r = self.num_robots
+        who = f"robot {bad}" if bad < r else f"human {bad - r}"
+        raise SimulationError(
+            f"the state of {who} became NaN or inf (or absurdly large) at t = {self.time:.2f} s"
+        )
+
+    def _record_frames(self, previous: np.ndarray, t0: float, t1: float) -> None:
+        """Append history frames whose times fall in ``(t0, t1]`` (linear interpolation)."""
+        while self._next_frame <= t1 + _TIME_EPS_S:
+            alpha = (self._next_frame - t0) / (t1 - t0)
+            humans = self._positions[self.num_robots :]
+            if alpha < 1.0 - 1e-6:
+                before = previous[self.num_robots :]
+                humans = before + alpha * (humans - before)
+            self.history.append(humans.view(np.float64).reshape(-1, 2), self._present)
+            self._next_frame += self.config.frame_period
+
+    # ------------------------------------------------------------------ views
+    @property
+    def time(self) -> float:
+        """Simulation time since reset [s]."""
+        return self._require_world().time
+
+    @property
+    def humans(self) -> HumanStates:
+        """Pedestrian positions, velocities, radii, presence and goals (cached per step)."""
+        if "humans" not in self._cache:
+            r = self.num_robots
+            self._cache["humans"] = HumanStates(
+                positions=_xy(self._positions[r:]),
+                velocities=_xy(self._velocities[r:]),
+                radii=self._human_radii,
+                present=self._present.copy(),
+                goals=self._behavior_goals(),
+            )
+        return self._cache["humans"]
+
+    def _behavior_goals(self) -> np.ndarray:
+        goals = getattr(self._behavior, "goals", None)
+        if goals is None:
+            return np.zeros((self._behavior.num_humans, 2))
+        return _xy(np.asarray(goals))
+
+    @property
+    def robots(self) -> RobotStates:
+        """Robot positions, velocities, radii and goals (cached per step)."""
+        if "robots" not in self._cache:
+            r = self.num_robots
+            self._cache["robots"] = RobotStates(
+                positions=_xy(self._positions[:r]),
+                velocities=_xy(self._velocities[:r]),
+                radii=self._robot_radii,
+                goals=self._robot_goals,
+            )
+        return self._cache["robots"]
+
+    def set_robot_goals(self, goals: np.ndarray) -> None:
+        """Replace the robots' goals ``[R, 2]`` m (the environment may choose its own)."""
+        goals = np.asarray(goals, dtype=np.float64)
+        if goals.shape != (self.num_robots, 2) or not np.isfinite(goals).all():
+            raise SimulationError(f"robot goals must be finite with shape [{self.num_robots}, 2]")
+        check = ScenarioLayout(
+            walls=self.layout.walls, obstacles=self.layout.obstacles, robot_goals=goals
+        )
+        validate_layout(
+            check, self.config.human_radius, self.config.robot_radius, where="robot goals"
+        )
+        self._robot_goals = goals.copy()
+        self._cache.clear()
+
+    @property
+    def walls(self) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+        """Wall segments ``((x0, y0), (x1, y1))`` m (obstacle polygons are in :attr:`obstacles`)."""
+        return [
+            ((float(a[0]), float(a[1])), (float(b[0]), float(b[1]))) for a, b in self.layout.walls
+        ]
+
+    @property
+    def obstacles(self) -> list[np.ndarray]:
+        """Obstacle polygons, each ``[K, 2]`` m."""
+        return list(self.layout.obstacles)
+
+    @property
+    def wall_segments(self) -> np.ndarray:
+        """Every wall and obstacle edge as one ``[S, 2, 2]`` array (for observations)."""
+        if "segments" not in self._cache:
+            self._cache["segments"] = self.layout.all_wall_segments()
+        return self._cache["segments"]
+
+    # ------------------------------------------------------------------ lookahead
+    def lookahead(self, steps: int) -> np.ndarray:
+        """Future pedestrian positions at the next ``steps`` history frames, from a copy.
+
+        The copy re-runs the behaviour on numpy state, without pymunk: robots keep their last
+        commanded velocity, pedestrians get the same goal changes (a copy of the random generator
+        is used, so the real simulation is untouched) but contacts are not resolved. Replayed
+        pedestrians follow their recording exactly.
+
+        Args:
+            steps: Number of future frames (``config.frame_period`` apart, 12 for the forecaster).
+
+        Returns:
+            ``[steps, H, 2]`` m; rows of absent pedestrians hold their parked position.
+        """
+        world = self._require_world()
+        cfg = self.config
+        r = self.num_robots
+        behavior = copy.deepcopy(self._behavior, memo=self._shared_memo())
+        rng = copy.deepcopy(self._rng)
+        positions, velocities = self._positions.copy(), self._velocities.copy()
+        time, next_frame = world.time, self._next_frame
+        h = cfg.physics_dt
+        substeps = cfg.physics_substeps // cfg.force_updates
+        horizon = h * substeps
+        out = np.zeros((steps, len(positions) - r, 2))
+        frame = 0
+        while frame < steps:
+            state = AgentState(time, positions, velocities, r)
+            behavior.update(state, rng)
+            kinematic = behavior.kinematic()
+            for _ in range(cfg.force_updates):
+                state = AgentState(time, positions, velocities, r)
+                acceleration = (
+                    behavior.target_velocities(state, horizon) - velocities[r:]
+                ) / horizon
+                acceleration[kinematic] = 0.0
+                for _ in range(substeps):
+                    previous = positions.copy()
+                    positions[:r] += self._command * h
+                    positions[r:] += velocities[r:] * h
+                    velocities[:r] = self._command
+                    velocities[r:] += acceleration * h
+                    if kinematic.any():
+                        ahead = behavior.kinematic_positions(time + h)
+                        moved = ahead[kinematic] - previous[r:][kinematic]
+                        positions[r:][kinematic] = ahead[kinematic]
+                        velocities[r:][kinematic] = moved / h
+                    time += h
+                    while frame < steps and next_frame <= time + _TIME_EPS_S:
+                        alpha = (next_frame - (time - h)) / h
+                        now = previous[r:] + alpha * (positions[r:] - previous[r:])
+                        out[frame] = _xy(now)
+                        frame += 1
+                        next_frame += cfg.frame_period
+        return out
+
+    def _shared_memo(self) -> dict[int, Any]:
+        """Objects a lookahead copy may share with the live behaviour (read-only during it)."""
+        shared: list[Any] = [self.scenario, self.config]
+        crowd = getattr(self._behavior, "crowd", None)
+        if crowd is not None:
+            shared.append(crowd.model)
+        shared.extend(getattr(self._behavior, "shared_objects", lambda: [])())
+        return {id(obj): obj for obj in shared}

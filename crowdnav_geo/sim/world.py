@@ -1,0 +1,314 @@
+"""The pymunk world: circular robots and pedestrians, static walls, fixed-dt sub-steps, collisions.
+
+Every agent is a circular body. Robots and social-force pedestrians are dynamic bodies; replayed
+pedestrians are kinematic bodies (infinite mass: they follow their recording and push, but are never
+pushed). Walls and obstacles are static segments and polygons.
+
+Agents are addressed by *row*: rows are numbered in the order agents were added, and every array
+the world reads or writes is ``[rows, ...]`` in that order. Internally the rows are exchanged with
+pymunk in one batch per sub-step (``pymunk.batch``), which is what keeps a step of a small crowd in
+the tens of microseconds.
+
+Contacts are reported through ``space.on_collision(..., begin=...)``: a :class:`Collision` is
+recorded when two shapes *start* touching, so a robot pressed against a pedestrian for several
+steps is one collision, reported on the sub-step it began.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+from typing import Any, Literal
+
+import numpy as np
+import pymunk
+import pymunk.batch as pymunk_batch
+
+from crowdnav_geo.errors import ConfigError, SimulationError
+
+CollisionKind = Literal["robot-human", "robot-wall", "robot-robot", "human-human", "human-wall"]
+
+WALL_THICKNESS_M = 0.05  # [m] radius of wall segments; thin enough to look like a line
+COLLISION_SLOP_M = (
+    0.01  # [m] overlap pymunk tolerates before pushing apart (its default 0.1 is large)
+)
+OVERLAP_CORRECTION = (
+    0.9  # fraction of an overlap pymunk removes per sub-step (default ~0.7 at 0.2 s)
+)
+
+
+_READ_FIELDS = pymunk_batch.BodyFields.POSITION | pymunk_batch.BodyFields.VELOCITY
+_WRITE_FIELDS = pymunk_batch.BodyFields.VELOCITY | pymunk_batch.BodyFields.FORCE
+
+
+class AgentKind(IntEnum):
+    """Collision types of the shapes in the world."""
+
+    ROBOT = 1
+    HUMAN = 2
+    WALL = 3
+
+
+_PAIR_KINDS: dict[tuple[AgentKind, AgentKind], CollisionKind] = {
+    (AgentKind.ROBOT, AgentKind.HUMAN): "robot-human",
+    (AgentKind.ROBOT, AgentKind.WALL): "robot-wall",
+    (AgentKind.ROBOT, AgentKind.ROBOT): "robot-robot",
+    (AgentKind.HUMAN, AgentKind.HUMAN): "human-human",
+    (AgentKind.HUMAN, AgentKind.WALL): "human-wall",
+}
+
+
+@dataclass(frozen=True)
+class Collision:
+    """Two shapes that started touching.
+
+    Attributes:
+        kind: Which pair, e.g. ``"robot-human"``; the first word names ``a``, the second ``b``.
+        a: Index of the first body among its kind (robot index, or the lower human index).
+        b: Index of the second body among its kind (human, robot or wall index).
+        time: Simulation time at the end of the sub-step in which contact began [s].
+    """
+
+    kind: CollisionKind
+    a: int
+    b: int
+    time: float
+
+
+class World:
+    """A pymunk space stepped at a fixed physics sub-step.
+
+    Args:
+        physics_dt: Sub-step length [s]; the caller steps ``physics_dt`` at a time.
+        solver_iterations: pymunk solver iterations per sub-step.
+
+    Raises:
+        ConfigError: ``physics_dt`` is not a positive finite number.
+    """
+
+    def __init__(self, physics_dt: float, *, solver_iterations: int = 10) -> None:
+        if not (math.isfinite(physics_dt) and physics_dt > 0):
+            raise ConfigError(f"physics_dt must be a positive number of seconds, got {physics_dt}")
+        self.physics_dt = float(physics_dt)
+        self.space = pymunk.Space()
+        self.space.iterations = solver_iterations
+        self.space.collision_slop = COLLISION_SLOP_M
+        self.space.collision_bias = (1.0 - OVERLAP_CORRECTION) ** (1.0 / self.physics_dt)
+        self.time = 0.0
+        self.collisions: list[Collision] = []
+        self._bodies: list[pymunk.Body] = []
+        self._kinds: list[AgentKind] = []
+        self._kind_index: list[int] = []
+        self._kind_counts = {AgentKind.ROBOT: 0, AgentKind.HUMAN: 0, AgentKind.WALL: 0}
+        self._shape_owner: dict[int, tuple[AgentKind, int]] = {}
+        self._masses = np.zeros(0)
+        self._read_buffer = pymunk_batch.Buffer()
+        self._write_buffer = pymunk_batch.Buffer()
+        self._write_array = np.zeros((0, 2), dtype=np.complex128)
+        self._native_rows: np.ndarray | None = None
+        self._substeps = 0
+        self._order_dirty = True
+        for (kind_a, kind_b), name in _PAIR_KINDS.items():
+            self.space.on_collision(kind_a, kind_b, begin=self._on_begin, data=name)
+
+    # ------------------------------------------------------------------ building
+    def add_walls(self, segments: np.ndarray, polygons: list[np.ndarray] | None = None) -> None:
+        """Add static wall segments ``[S, 2, 2]`` m and convex polygons (each ``[K, 2]`` m)."""
+        static = self.space.static_body
+        self._order_dirty = True  # the static body joins pymunk's iteration once it has shapes
+        shapes: list[pymunk.Shape] = []
+        for start, end in np.asarray(segments, dtype=np.float64).reshape(-1, 2, 2):
+            shapes.append(pymunk.Segment(static, tuple(start), tuple(end), WALL_THICKNESS_M))
+        for polygon in polygons or []:
+            vertices = [tuple(v) for v in np.asarray(polygon, dtype=np.float64)]
+            shapes.append(pymunk.Poly(static, vertices))
+        for shape in shapes:
+            shape.collision_type = AgentKind.WALL
+            shape.friction = 0.0
+            shape.elasticity = 0.0
+            self._shape_owner[id(shape)] = (AgentKind.WALL, self._kind_counts[AgentKind.WALL])
+            self._kind_counts[AgentKind.WALL] += 1
+        self.space.add(*shapes)
+
+    def add_agents(
+        self,
+        kind: AgentKind,
+        positions: np.ndarray,
+        radii: np.ndarray,
+        masses: np.ndarray,
+        kinematic: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Add circular agents and return their rows.
+
+        Args:
+            kind: ``AgentKind.ROBOT`` or ``AgentKind.HUMAN``.
+            positions: ``[n, 2]`` m.
+            radii: ``[n]`` m.
+            masses: ``[n]`` kg (ignored for kinematic bodies).
+            kinematic: ``bool [n]``; True makes a kinematic body. Default: all dynamic.
+
+        Returns:
+            ``int64 [n]`` rows of the new agents.
+        """
+        positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+        count = len(positions)
+        kinematic = np.zeros(count, bool) if kinematic is None else np.asarray(kinematic, bool)
+        first_row = len(self._bodies)
+        for i in range(count):
+            if kinematic[i]:
+                body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            else:
+                body = pymunk.Body(float(masses[i]), math.inf)
+            body.position = (float(positions[i, 0]), float(positions[i, 1]))
+            shape = pymunk.Circle(body, float(radii[i]))
+            shape.collision_type = kind
+            shape.friction = 0.0
+            shape.elasticity = 0.0
+            self._shape_owner[id(shape)] = (kind, self._kind_counts[kind])
+            self._bodies.append(body)
+            self._kinds.append(kind)
+            self._kind_index.append(self._kind_counts[kind])
+            self._kind_counts[kind] += 1
+            self.space.add(body, shape)
+        self._masses = np.concatenate([self._masses, np.asarray(masses, np.float64).reshape(-1)])
+        self._order_dirty = True
+        return np.arange(first_row, first_row + count)
+
+    @property
+    def num_rows(self) -> int:
+        """Number of agents (robots and humans) in the world."""
+        return len(self._bodies)
+
+    # ------------------------------------------------------------------ state
+    def set_kinematic(self, row: int, kinematic: bool) -> None:
+        """Switch one agent between a kinematic body and a dynamic one of its original mass."""
+        body = self._bodies[row]
+        if kinematic == (body.body_type == pymunk.Body.KINEMATIC):
+            return
+        if kinematic:
+            body.body_type = pymunk.Body.KINEMATIC
+        else:
+            body.body_type = pymunk.Body.DYNAMIC
+            body.mass = float(self._masses[row])
+            body.moment = math.inf
+        self._order_dirty = True
+
+    def is_kinematic(self) -> np.ndarray:
+        """``bool [rows]``: which agents are kinematic bodies now."""
+        return np.array([b.body_type == pymunk.Body.KINEMATIC for b in self._bodies], dtype=bool)
+
+    def teleport(self, rows: np.ndarray, positions: np.ndarray) -> None:
+        """Place agents at ``positions [n, 2]`` m with zero velocity (entering, leaving)."""
+        for row, (x, y) in zip(
+            np.asarray(rows).reshape(-1), np.asarray(positions).reshape(-1, 2), strict=True
+        ):
+            body = self._bodies[int(row)]
+            body.position = (float(x), float(y))
+            body.velocity = (0.0, 0.0)
+            self.space.reindex_shapes_for_body(body)
+
+    def _refresh_order(self) -> None:
+        """Map pymunk's body iteration order to rows and size the batch buffers to match.
+
+        The batch writer walks *every* body pymunk iterates, the walls' static body included, so
+        the write buffer holds a record for each of them (zeros for the static body).
+        """
+        self._read_buffer.clear()
+        pymunk_batch.get_space_bodies(
+            self.space, pymunk_batch.BodyFields.BODY_ID, self._read_buffer
+        )
+        native_ids = np.frombuffer(self._read_buffer.int_buf(), dtype=np.uintp)
+        row_of_id = {body.id: row for row, body in enumerate(self._bodies)}
+        native_rows = np.array([row_of_id.get(int(i), -1) for i in native_ids], dtype=np.int64)
+        agent_rows = native_rows[native_rows >= 0]
+        if len(agent_rows) != self.num_rows or set(agent_rows.tolist()) != set(
+            range(self.num_rows)
+        ):
+            raise SimulationError("pymunk's bodies do not match the world's agents")
+        prefix = bool(np.array_equal(native_rows[: self.num_rows], np.arange(self.num_rows)))
+        # Fast path: agents first, in row order (what pymunk does unless bodies change type).
+        self._native_rows = None if prefix else native_rows
+        self._write_array = np.zeros((len(native_ids), 2), dtype=np.complex128)
+        self._write_buffer = pymunk_batch.Buffer()
+        self._write_buffer.set_float_buf(self._write_array.view(np.float64).reshape(-1))
+        self._order_dirty = False
+
+    def read_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Positions and velocities of every agent, by row.
+
+        Returns:
+            ``(positions [rows, 2] m, velocities [rows, 2] m/s)``, fresh arrays.
+        """
+        positions, velocities = self.read_state_complex()
+        return _as_xy(positions), _as_xy(velocities)
+
+    def read_state_complex(self) -> tuple[np.ndarray, np.ndarray]:
+        """Like :meth:`read_state`, as complex ``x + 1j y`` arrays ``[rows]`` (fresh copies)."""
+        if self._order_dirty:
+            self._refresh_order()
+        self._read_buffer.clear()
+        pymunk_batch.get_space_bodies(
+            self.space,
+            _READ_FIELDS,
+            self._read_buffer,
+        )
+        native = np.frombuffer(self._read_buffer.float_buf(), dtype=np.complex128)
+        native = native.reshape(-1, 2)
+        if self._native_rows is None:
+            state = native[: self.num_rows]
+        else:
+            state = np.empty((self.num_rows, 2), dtype=np.complex128)
+            agents = self._native_rows >= 0
+            state[self._native_rows[agents]] = native[agents]
+        return state[:, 0].copy(), state[:, 1].copy()
+
+    def substep(self, velocities: np.ndarray, forces: np.ndarray) -> None:
+        """Set every agent's velocity and force, then advance the space by ``physics_dt``.
+
+        pymunk clears forces after each step, so callers pass them again on every sub-step. pymunk
+        moves bodies with the velocity they have at the start of the step and then integrates the
+        force into the velocity (the force acts from the next sub-step on).
+
+        Args:
+            velocities: complex ``[rows]`` m/s (for force-driven bodies: their current velocity).
+            forces: complex ``[rows]`` N (zero for velocity-driven and kinematic bodies).
+        """
+        if self._order_dirty:
+            self._refresh_order()
+        out = self._write_array
+        if self._native_rows is None:
+            out[: self.num_rows, 0] = velocities
+            out[: self.num_rows, 1] = forces
+        else:
+            agents = self._native_rows >= 0
+            out[agents, 0] = velocities[self._native_rows[agents]]
+            out[agents, 1] = forces[self._native_rows[agents]]
+        pymunk_batch.set_space_bodies(self.space, _WRITE_FIELDS, self._write_buffer)
+        self.space.step(self.physics_dt)
+        self._substeps += 1
+        self.time = self._substeps * self.physics_dt
+
+    @property
+    def masses(self) -> np.ndarray:
+        """``[rows]`` kg."""
+        return self._masses
+
+    def pop_collisions(self) -> list[Collision]:
+        """Return the collisions recorded since the last call and forget them."""
+        collisions, self.collisions = self.collisions, []
+        return collisions
+
+    # ------------------------------------------------------------------ callbacks
+    def _on_begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
+        shape_a, shape_b = arbiter.shapes
+        _, index_a = self._shape_owner[id(shape_a)]
+        _, index_b = self._shape_owner[id(shape_b)]
+        if data in ("robot-robot", "human-human") and index_a > index_b:
+            index_a, index_b = index_b, index_a
+        self.collisions.append(Collision(data, index_a, index_b, self.time + self.physics_dt))
+
+
+def _as_xy(values: np.ndarray) -> np.ndarray:
+    """Complex ``[n]`` -> float ``[n, 2]`` (x, y)."""
+    return np.column_stack([values.real, values.imag])
