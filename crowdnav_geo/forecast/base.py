@@ -1,0 +1,274 @@
+"""The forecaster contract: absolute history in, Gaussian future positions out (numpy only).
+
+Every forecaster takes ``history`` [B, 8, N, 2] (or [8, N, 2]) absolute positions [m], frames
+0.4 s apart with the last one "now", plus a mask [B, N] of pedestrians to forecast, and returns a
+:class:`Forecast` over the next 12 frames. Forecasters are looked up by name in a registry
+(:func:`register_forecaster`, :func:`make_forecaster`); adding one means writing a class.
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+import numpy as np
+
+from crowdnav_geo.errors import ConfigError
+
+OBS_FRAMES = 8  # observed frames (3.2 s)
+PRED_FRAMES = 12  # forecast frames (4.8 s)
+
+
+@dataclass(frozen=True)
+class Forecast:
+    """Gaussian forecasts of future absolute positions, numpy, float32.
+
+    Leading batch dims ``B`` match the ``history`` given to ``predict`` ([] for one scene).
+
+    Attributes:
+        mean: [*B, 12, N, 2] predicted absolute positions [m]; zero where ``mask`` is False.
+        cov: [*B, 12, N, 2, 2] covariance of those positions [m^2]: the running sum of the
+            per-step displacement covariances (steps are independent). Zero for deterministic
+            forecasters.
+        mask: bool [*B, N] which pedestrians were forecast.
+        step_mean: [*B, 12, N, 2] mean per-step displacement [m] (what the network predicts).
+        step_cov: [*B, 12, N, 2, 2] covariance of each step's displacement [m^2].
+        last_position: [*B, N, 2] the last observed position [m], the origin of the cumsum.
+    """
+
+    mean: np.ndarray
+    cov: np.ndarray
+    mask: np.ndarray
+    step_mean: np.ndarray
+    step_cov: np.ndarray
+    last_position: np.ndarray
+
+    @property
+    def sigma(self) -> np.ndarray:
+        """[*B, 12, N, 2] standard deviation of x and y [m]."""
+        return np.sqrt(np.maximum(np.diagonal(self.cov, axis1=-2, axis2=-1), 0.0))
+
+    @property
+    def rho(self) -> np.ndarray:
+        """[*B, 12, N] correlation of x and y (0 where a standard deviation is 0)."""
+        sigma = self.sigma
+        denom = sigma[..., 0] * sigma[..., 1]
+        safe = np.where(denom > 0, denom, 1.0)
+        return np.where(denom > 0, self.cov[..., 0, 1] / safe, 0.0).astype(np.float32)
+
+    def sample(self, num_samples: int, rng: np.random.Generator) -> np.ndarray:
+        """Sample whole trajectories, each step's displacement drawn independently.
+
+        Args:
+            num_samples: S, trajectories per pedestrian.
+            rng: The only source of randomness.
+
+        Returns:
+            float32 [S, *B, 12, N, 2] sampled absolute positions [m]; zero where masked.
+        """
+        if num_samples < 1:
+            raise ValueError(f"num_samples must be >= 1, got {num_samples}")
+        noise = rng.standard_normal((num_samples, *self.step_mean.shape)).astype(np.float32)
+        chol = cholesky_2x2(self.step_cov)
+        steps = self.step_mean + np.einsum("...ij,...j->...i", chol, noise)
+        positions = np.cumsum(steps, axis=-3) + self.last_position[..., None, :, :]
+        keep = self.mask[..., None, :, None]
+        return np.where(keep, positions, 0.0).astype(np.float32)
+
+
+def cholesky_2x2(cov: np.ndarray) -> np.ndarray:
+    """Lower Cholesky factor of 2x2 covariances ``[..., 2, 2]``; zero matrices map to zero."""
+    a = np.maximum(cov[..., 0, 0], 0.0)
+    l00 = np.sqrt(a)
+    l10 = np.where(l00 > 0, cov[..., 1, 0] / np.where(l00 > 0, l00, 1.0), 0.0)
+    l11 = np.sqrt(np.maximum(cov[..., 1, 1] - l10**2, 0.0))
+    out = np.zeros(cov.shape, dtype=np.float32)
+    out[..., 0, 0] = l00
+    out[..., 1, 0] = l10
+    out[..., 1, 1] = l11
+    return out
+
+
+def forecast_from_steps(
+    step_mean: np.ndarray, step_cov: np.ndarray, last_position: np.ndarray, mask: np.ndarray
+) -> Forecast:
+    """Build a :class:`Forecast` from per-step displacement Gaussians.
+
+    Args:
+        step_mean: [*B, 12, N, 2] mean displacement of each step [m].
+        step_cov: [*B, 12, N, 2, 2] covariance of each step's displacement [m^2].
+        last_position: [*B, N, 2] last observed position [m].
+        mask: bool [*B, N].
+    """
+    keep = mask[..., None, :, None]
+    step_mean = np.where(keep, step_mean, 0.0).astype(np.float32)
+    step_cov = np.where(keep[..., None], step_cov, 0.0).astype(np.float32)
+    mean = np.cumsum(step_mean, axis=-3) + last_position[..., None, :, :]
+    mean = np.where(keep, mean, 0.0).astype(np.float32)
+    cov = np.cumsum(step_cov, axis=-4, dtype=np.float32)
+    return Forecast(
+        mean=mean,
+        cov=cov,
+        mask=mask.astype(bool),
+        step_mean=step_mean,
+        step_cov=step_cov,
+        last_position=np.where(mask[..., None], last_position, 0.0).astype(np.float32),
+    )
+
+
+def check_history(history: Any, mask: Any | None) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Validate and batch a ``predict`` input.
+
+    Args:
+        history: [B, 8, N, 2] or [8, N, 2] absolute positions [m].
+        mask: bool [B, N] or [N], or None for all present.
+
+    Returns:
+        ``(history float32 [B, 8, N, 2], mask bool [B, N], batched)`` where ``batched`` says
+        whether the input had a batch axis.
+
+    Raises:
+        ValueError: wrong shapes, or NaN/inf in the history of a masked-in pedestrian.
+    """
+    history = np.asarray(history, dtype=np.float32)
+    batched = history.ndim == 4
+    if history.ndim == 3:
+        history = history[None]
+    if history.ndim != 4 or history.shape[1] != OBS_FRAMES or history.shape[3] != 2:
+        raise ValueError(
+            f"history must have shape [B, {OBS_FRAMES}, N, 2] or [{OBS_FRAMES}, N, 2] "
+            f"(absolute positions in m), got {tuple(np.shape(history))}"
+        )
+    batch, _, num_peds, _ = history.shape
+    if mask is None:
+        mask_array = np.ones((batch, num_peds), dtype=bool)
+    else:
+        mask_array = np.asarray(mask, dtype=bool)
+        if mask_array.ndim == 1 and not batched:
+            mask_array = mask_array[None]
+        if mask_array.shape != (batch, num_peds):
+            expected = f"[{batch}, {num_peds}]" if batched else f"[{num_peds}]"
+            raise ValueError(f"mask must have shape {expected}, got {np.shape(mask)}")
+    finite = np.isfinite(history).all(axis=(1, 3))
+    bad = mask_array & ~finite
+    if bad.any():
+        scene, ped = (int(i) for i in np.argwhere(bad)[0])
+        raise ValueError(
+            f"history holds NaN or inf for pedestrian slot {ped} of scene {scene} "
+            f"({int(bad.sum())} pedestrian(s) in all); fill missing frames (e.g. repeat the "
+            "first known position) or mask the pedestrian out"
+        )
+    history = np.where(mask_array[:, None, :, None], history, 0.0).astype(np.float32)
+    return history, mask_array, batched
+
+
+def unbatch(forecast: Forecast) -> Forecast:
+    """Drop a batch axis of size 1 (for single-scene input)."""
+    return Forecast(
+        mean=forecast.mean[0],
+        cov=forecast.cov[0],
+        mask=forecast.mask[0],
+        step_mean=forecast.step_mean[0],
+        step_cov=forecast.step_cov[0],
+        last_position=forecast.last_position[0],
+    )
+
+
+class Forecaster:
+    """Base class: subclasses implement :meth:`_predict_batch` on validated, batched arrays."""
+
+    #: Registry name, set by :func:`register_forecaster`.
+    name: str = ""
+    #: Whether the forecast carries uncertainty (``cov`` not all zero).
+    probabilistic: bool = False
+
+    def predict(self, history: Any, mask: Any | None = None) -> Forecast:
+        """Forecast the next 12 frames.
+
+        Args:
+            history: float [B, 8, N, 2] (or [8, N, 2]) absolute positions [m], 0.4 s apart.
+            mask: bool [B, N] (or [N]) pedestrians to forecast; None means all.
+
+        Returns:
+            A :class:`Forecast` with the same leading batch dims as ``history``.
+
+        Raises:
+            ValueError: bad shapes or NaN/inf history of a forecast pedestrian.
+        """
+        history, mask_array, batched = check_history(history, mask)
+        batch, _, num_peds, _ = history.shape
+        if num_peds == 0 or batch == 0:
+            forecast = empty_forecast(batch, num_peds)
+        else:
+            forecast = self._predict_batch(history, mask_array)
+        return forecast if batched else unbatch(forecast)
+
+    def _predict_batch(self, history: np.ndarray, mask: np.ndarray) -> Forecast:
+        raise NotImplementedError
+
+
+def empty_forecast(batch: int, num_peds: int) -> Forecast:
+    """An all-zero forecast of shape [batch, 12, num_peds, ...]."""
+    zeros = np.zeros((batch, PRED_FRAMES, num_peds, 2), dtype=np.float32)
+    return forecast_from_steps(
+        zeros,
+        np.zeros((*zeros.shape, 2), dtype=np.float32),
+        np.zeros((batch, num_peds, 2), dtype=np.float32),
+        np.zeros((batch, num_peds), dtype=bool),
+    )
+
+
+F = TypeVar("F", bound=type[Forecaster])
+
+#: name -> "module:ClassName" (imported on first use, so torch loads only for the GNN).
+_REGISTRY: dict[str, str | type[Forecaster]] = {
+    "gnn": "crowdnav_geo.forecast.gnn_forecaster:GNNForecaster",
+    "constant_velocity": "crowdnav_geo.forecast.baselines:ConstantVelocityForecaster",
+    "linear": "crowdnav_geo.forecast.baselines:LinearForecaster",
+}
+
+
+def register_forecaster(name: str) -> Callable[[F], F]:
+    """Class decorator adding a :class:`Forecaster` subclass to the registry under ``name``."""
+
+    def decorator(cls: F) -> F:
+        cls.name = name
+        _REGISTRY[name] = cls
+        return cls
+
+    return decorator
+
+
+def available_forecasters() -> tuple[str, ...]:
+    """Names :func:`make_forecaster` accepts."""
+    return tuple(sorted(_REGISTRY))
+
+
+def forecaster_class(name: str) -> type[Forecaster]:
+    """The class registered under ``name`` (imports its module on first use)."""
+    if name not in _REGISTRY:
+        close = difflib.get_close_matches(name, list(_REGISTRY), n=1)
+        hint = f" Did you mean {close[0]!r}?" if close else ""
+        raise ConfigError(
+            f"unknown forecaster {name!r}.{hint} Valid: {', '.join(available_forecasters())}"
+        )
+    entry = _REGISTRY[name]
+    if isinstance(entry, str):
+        module_name, class_name = entry.split(":")
+        entry = getattr(importlib.import_module(module_name), class_name)
+        assert isinstance(entry, type)
+        _REGISTRY[name] = entry
+    return entry
+
+
+def make_forecaster(name: str, **kwargs: Any) -> Forecaster:
+    """Build a forecaster by name (``gnn``, ``constant_velocity``, ``linear``, ...).
+
+    Args:
+        name: Registry name.
+        **kwargs: Passed to the forecaster's constructor (e.g. ``checkpoint=`` for ``gnn``).
+    """
+    return forecaster_class(name)(**kwargs)
