@@ -124,6 +124,9 @@ class EpisodeMetrics:
     def summary(self, outcome: str, nav_time: float) -> dict[str, Any]:
         """The episode summary reported in ``info["episode_metrics"]`` at the end.
 
+        Forecast metrics that could not be computed (nothing scored, or sampling off) are None,
+        not NaN, so that same-seed summaries compare equal.
+
         Args:
             outcome: "success", "collision" or "timeout".
             nav_time: simulated time at the end [s].
@@ -140,10 +143,10 @@ class EpisodeMetrics:
             "min_separation": self.min_separation,
             "discomfort_frequency": self.discomfort_steps / steps,
             "intrusion_ratio": self.intrusion_steps / steps,
-            "forecast_ade": self.ade,
-            "forecast_fde": self.fde,
-            "forecast_min_ade": self._min_ade_sum / sampled if sampled else math.nan,
-            "forecast_min_fde": self._min_fde_sum / sampled if sampled else math.nan,
+            "forecast_ade": self.ade if self.pairs_scored else None,
+            "forecast_fde": self.fde if self.pairs_scored else None,
+            "forecast_min_ade": self._min_ade_sum / sampled if sampled else None,
+            "forecast_min_fde": self._min_fde_sum / sampled if sampled else None,
             "forecasts_scored": self.forecasts_scored,
             "forecast_pairs_scored": self.pairs_scored,
         }
@@ -162,7 +165,7 @@ def aggregate_episodes(episodes: Iterable[Mapping[str, Any]]) -> dict[str, float
         raise ValueError("aggregate_episodes needs at least one episode summary")
 
     def mean(values: list[float]) -> float:
-        finite = [v for v in values if math.isfinite(v)]
+        finite = [v for v in values if v is not None and math.isfinite(v)]
         return float(np.mean(finite)) if finite else math.nan
 
     successes = [r for r in rows if r["success"]]
@@ -170,7 +173,7 @@ def aggregate_episodes(episodes: Iterable[Mapping[str, Any]]) -> dict[str, float
     total_pairs = float(pairs.sum())
 
     def pair_weighted(key: str) -> float:
-        values = np.array([r[key] for r in rows], dtype=np.float64)
+        values = np.array([math.nan if r[key] is None else r[key] for r in rows], np.float64)
         use = (pairs > 0) & np.isfinite(values)
         return float((values[use] * pairs[use]).sum() / pairs[use].sum()) if use.any() else math.nan
 

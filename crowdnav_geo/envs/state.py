@@ -58,25 +58,29 @@ class CrowdState:
         human_radii: np.ndarray,
         human_present: np.ndarray,
     ) -> CrowdState:
-        """Snapshot copies of the given arrays, with offsets and clearances computed once."""
-        robot_position = np.array(robot_position, dtype=np.float64)
-        human_positions = np.array(human_positions, dtype=np.float64).reshape(-1, 2)
-        present = np.array(human_present, dtype=bool)
-        radii = np.array(human_radii, dtype=np.float64)
+        """Snapshot of the given arrays, with offsets and clearances computed once.
+
+        The arrays are kept as given, not copied (the simulation hands out fresh arrays every
+        step); callers must not modify them afterwards.
+        """
+        robot_position = np.asarray(robot_position, dtype=np.float64)
+        human_positions = np.asarray(human_positions, dtype=np.float64).reshape(-1, 2)
+        present = np.asarray(human_present, dtype=bool)
+        radii = np.asarray(human_radii, dtype=np.float64)
         offsets = human_positions - robot_position
         distance = np.sqrt(np.einsum("hi,hi->h", offsets, offsets))
         clearance = np.where(present, distance - radii - robot_radius, np.inf)
-        goal = np.array(goal, dtype=np.float64)
+        goal = np.asarray(goal, dtype=np.float64)
         gx, gy = goal - robot_position
         return cls(
             robot_position=robot_position,
-            robot_velocity=np.array(robot_velocity, dtype=np.float64),
+            robot_velocity=np.asarray(robot_velocity, dtype=np.float64),
             robot_radius=float(robot_radius),
             preferred_speed=float(preferred_speed),
             heading=float(heading),
             goal=goal,
             human_positions=human_positions,
-            human_velocities=np.array(human_velocities, dtype=np.float64).reshape(-1, 2),
+            human_velocities=np.asarray(human_velocities, dtype=np.float64).reshape(-1, 2),
             human_radii=radii,
             human_present=present,
             human_offsets=offsets,

@@ -4,7 +4,7 @@ Each step it tries a fixed fan of constant velocities (16 headings x 4 speeds, p
 heading straight for the goal), rolls each one out over the forecast horizon against the forecast
 mean positions of the K nearest humans, and picks the cheapest:
 
-``cost = |goal - p(T)| + collision_weight * sum_j gamma^j [clearance_j < 0]
+``cost = mean_j |goal - p_j| + collision_weight * sum_j gamma^j [clearance_j < 0]
        + comfort_weight * sum_j gamma^j max(0, margin_j - clearance_j)``
 
 where ``clearance_j`` is the gap between the robot's disc at frame j (0.4 s apart) and the human's
@@ -33,18 +33,19 @@ class PredictivePlannerConfig:
     horizon_frames: int = 6  # forecast frames looked at (0.4 s each)
     num_headings: int = 16
     speeds: tuple[float, ...] = (0.25, 0.5, 0.75, 1.0)  # fractions of the preferred speed
-    collision_weight: float = 20.0
-    comfort_weight: float = 4.0
-    comfort_distance: float = 0.2  # [m] desired clearance
+    collision_weight: float = 50.0
+    comfort_weight: float = 10.0
+    comfort_distance: float = 0.3  # [m] desired clearance
     uncertainty_scale: float = 1.0  # sigmas added to the desired clearance
-    discount: float = 0.85  # gamma per frame: near-term conflicts matter more
+    discount: float = 0.9  # gamma per frame: near-term conflicts matter more
 
 
 class PredictivePlanner:
     """Chooses a holonomic action in [-1, 1]^2 from a ``crowd`` observation.
 
     Args:
-        config: Cost weights; defaults are tuned for the circle-crossing scenario.
+        config: Cost weights. The defaults were picked on 20 circle-crossing episodes (seeds
+            0-19) with the oracle forecaster, from 4 settings tried.
 
     Example:
         >>> planner = PredictivePlanner()
@@ -83,7 +84,7 @@ class PredictivePlanner:
         goal, speed, radius = robot[0:2], robot[5], robot[4]
         velocity = actions * speed  # [C, 2] m/s
         path = velocity[:, None, :] * self._times[None, :, None]  # [C, J, 2] relative to now
-        cost = np.linalg.norm(goal - path[:, -1], axis=-1)
+        cost = np.linalg.norm(goal - path, axis=-1).mean(axis=1)  # mean distance to the goal
         observation = unflatten(observation)
         humans = observation["humans"].astype(np.float64)
         present = observation["human_mask"] > 0.5

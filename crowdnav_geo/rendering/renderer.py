@@ -86,7 +86,7 @@ class CrowdRenderer:
         self.mode = mode
         self.size = size
         self.fps = fps
-        self.pygame.init()
+        self.pygame.font.init()  # not pygame.init(): that also opens the audio device
         self.font = self.pygame.font.Font(None, 20)
         self.window: Any = None
         self.clock: Any = None
