@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, ClassVar, TypeVar
 import numpy as np
 
 from crowdnav_geo.crowd.config import CrowdConfig
-from crowdnav_geo.crowd.social_force import SocialForceModel, cap_speed
+from crowdnav_geo.crowd.social_force import SocialForceModel
 from crowdnav_geo.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -137,21 +137,20 @@ class SocialForceCrowd:
         self.num_robots = num_robots
         factor = config.social_force.robot_strength_factor if config.robot_visible else 0.0
         self.robot_strength = np.full(num_robots, factor)
-        self._padding: np.ndarray | None = None
-        self._padding_key: bytes = b""
+        self._pairs_key = b""
 
-    def padding(self, active: np.ndarray, sources_present: np.ndarray) -> np.ndarray:
-        """Cached :meth:`SocialForceModel.pair_padding` for humans as sources after the robots."""
+    def _update_pairs(self, active: np.ndarray, sources_present: np.ndarray) -> None:
+        """Tell the model which pairs interact (humans are sources after the robots)."""
         key = active.tobytes() + sources_present.tobytes()
-        if self._padding is None or key != self._padding_key:
-            valid = active[:, None] & sources_present[None, :]
-            h = len(active)
-            valid[np.arange(h), self.num_robots + np.arange(h)] = False
-            if not self.config.robot_visible:
-                valid[:, : self.num_robots] = False
-            self._padding = np.where(valid, 0.0, 1.0e3)
-            self._padding_key = key
-        return self._padding
+        if key == self._pairs_key:
+            return
+        valid = active[:, None] & sources_present[None, :]
+        h = len(active)
+        valid[np.arange(h), self.num_robots + np.arange(h)] = False
+        if not self.config.robot_visible:
+            valid[:, : self.num_robots] = False
+        self.model.set_pairs(valid)
+        self._pairs_key = key
 
     def velocities(
         self,
@@ -165,17 +164,18 @@ class SocialForceCrowd:
     ) -> np.ndarray:
         """Capped velocity ``complex [H]`` after ``horizon`` s under the social force."""
         positions, velocities = state.humans
-        acc = self.model.accelerations(
+        self._update_pairs(active, sources_present)
+        return self.model.velocities_after(
+            horizon,
             positions,
             velocities,
             targets,
             desired_speeds,
+            max_speeds,
             state.positions,
             state.velocities,
             self._strength,
-            self.padding(active, sources_present),
         )
-        return cap_speed(velocities + acc * horizon, max_speeds)
 
     def prepare(self, num_humans: int) -> None:
         """Fix the number of humans for the episode (sources are the robots, then the humans)."""

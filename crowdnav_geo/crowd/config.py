@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
+from typing import Literal
 
 from crowdnav_geo.errors import ConfigError
 
@@ -37,9 +38,11 @@ class SocialForceConfig:
     wall_range: float = 0.2  # [m] R of the wall potential (HM95)
     field_of_view: float = 200.0  # [deg] 2 phi, the angle of full sensitivity (HM95)
     out_of_view_factor: float = 0.5  # c, weight of forces from behind (HM95)
-    robot_strength_factor: float = (
-        1.0  # multiplies V0 for a visible robot (ours; 1 = like a person)
+    robot_strength_factor: float = 1.0  # factor on V0 for a visible robot (ours; 1: a person)
+    interaction_cutoff: float = (
+        3.0  # [m] skip pairs farther than |s| + this (force < 5e-5 V0/sigma)
     )
+    backend: Literal["auto", "numpy", "numba"] = "auto"  # "auto": numba when installed
 
     def __post_init__(self) -> None:
         _check_positive(
@@ -53,6 +56,7 @@ class SocialForceConfig:
                 "step_time",
                 "wall_range",
                 "field_of_view",
+                "interaction_cutoff",
             ),
         )
         _check_positive(

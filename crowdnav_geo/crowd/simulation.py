@@ -202,21 +202,20 @@ class CrowdSimulation:
 
     # ------------------------------------------------------------------ stepping
     def _check_command(self, robot_velocities: Any) -> np.ndarray:
-        command = np.asarray(robot_velocities, dtype=np.float64)
+        """Robot command ``[R, 2]`` m/s -> complex ``[R]``; raise on a bad shape or NaN/inf."""
+        command = np.ascontiguousarray(robot_velocities, dtype=np.float64)
         if command.shape != (self.num_robots, 2):
             raise SimulationError(
                 f"robot_velocities must have shape [{self.num_robots}, 2] (m/s), "
                 f"got {command.shape}"
             )
-        if math.isfinite(abs(command.sum())):
-            return np.asarray(command[:, 0] + 1j * command[:, 1])
-        finite = np.isfinite(command)
-        if not finite.all():
-            bad = int(np.flatnonzero(~finite.all(axis=1))[0])
+        if not math.isfinite(command.sum()):  # any NaN/inf makes the sum non-finite
+            finite = np.isfinite(command).all(axis=1)
+            bad = int(np.flatnonzero(~finite)[0]) if not finite.all() else 0
             raise SimulationError(
                 f"robot_velocities[{bad}] = {command[bad].tolist()} is not finite (NaN or inf)"
             )
-        return np.asarray(command[:, 0] + 1j * command[:, 1])
+        return command.view(np.complex128).reshape(-1)
 
     def step(self, robot_velocities: Any) -> list[Collision]:
         """Advance one control step with the robots driven at ``robot_velocities``.
@@ -268,7 +267,7 @@ class CrowdSimulation:
                 world.substep(velocities, forces)
                 self._positions, self._velocities = world.read_state_complex()
                 self._record_frames(previous, world.time - h, world.time)
-        if not math.isfinite(abs(self._positions.sum() + self._velocities.sum())):
+        if not math.isfinite(abs(self._positions.sum()) + abs(self._velocities.sum())):
             self._raise_non_finite()
         self._cache.clear()
         return world.pop_collisions()

@@ -24,6 +24,22 @@ import math
 import numpy as np
 
 from crowdnav_geo.crowd.config import SocialForceConfig
+from crowdnav_geo.crowd.social_force_numba import (
+    NUM_PARAMS,
+    P_COS_FOV,
+    P_CUTOFF,
+    P_HORIZON,
+    P_INV_RANGE,
+    P_INV_TAU,
+    P_OUT_OF_VIEW,
+    P_STEP_TIME,
+    P_STRENGTH,
+    P_WALL_INV_RANGE,
+    P_WALL_STRENGTH,
+    P_WALL_THICKNESS,
+    load_kernel,
+)
+from crowdnav_geo.errors import ConfigError
 from crowdnav_geo.sim.world import WALL_THICKNESS_M
 
 _FAR_M = 1.0e3  # [m] distance added to masked pairs so that their potential underflows to 0
@@ -33,12 +49,22 @@ class SocialForceModel:
     """Accelerations of a crowd under the social-force model.
 
     Args:
-        config: Model constants (:class:`SocialForceConfig`).
+        config: Model constants (:class:`SocialForceConfig`); ``config.backend`` picks the numpy
+            reference or the numba kernel (``"auto"``: numba when installed).
         walls: Wall segments ``float [S, 2, 2]`` m (polygon edges included).
+
+    Raises:
+        ConfigError: ``backend="numba"`` without numba installed.
     """
 
     def __init__(self, config: SocialForceConfig, walls: np.ndarray) -> None:
         self.config = config
+        self.kernel = None if config.backend == "numpy" else load_kernel()
+        if config.backend == "numba" and self.kernel is None:
+            raise ConfigError(
+                "social_force.backend='numba' needs numba: pip install 'crowdnav-geo[fast]'"
+            )
+        self.backend = "numpy" if self.kernel is None else "numba"
         self.tau = config.relaxation_time
         self.strength = config.pedestrian_strength / config.pedestrian_range  # [m/s^2]
         self.inv_range = 1.0 / config.pedestrian_range  # [1/m]
@@ -50,21 +76,25 @@ class SocialForceModel:
         self.wall_len_sq = np.maximum(np.abs(self.wall_along) ** 2, 1e-12)
         self.wall_strength = config.wall_strength / config.wall_range  # [m/s^2]
         self.wall_inv_range = 1.0 / config.wall_range
+        params = np.zeros(NUM_PARAMS)
+        params[P_INV_TAU] = 1.0 / self.tau
+        params[P_STRENGTH] = 0.5 * self.strength
+        params[P_INV_RANGE] = self.inv_range
+        params[P_STEP_TIME] = config.step_time
+        params[P_COS_FOV] = self.cos_fov
+        params[P_OUT_OF_VIEW] = self.out_of_view
+        params[P_WALL_STRENGTH] = self.wall_strength
+        params[P_WALL_INV_RANGE] = self.wall_inv_range
+        params[P_WALL_THICKNESS] = WALL_THICKNESS_M
+        params[P_CUTOFF] = config.interaction_cutoff
+        self._params = params
+        self._valid = np.zeros((0, 0), dtype=bool)
+        self._padding = np.zeros((0, 0))
 
-    def pair_padding(
-        self, active: np.ndarray, sources_active: np.ndarray, self_pairs: int
-    ) -> np.ndarray:
-        """Distance padding ``[N, M]`` m that switches pairs off (self pairs and absent agents).
-
-        Args:
-            active: ``bool [N]`` pedestrians that feel forces.
-            sources_active: ``bool [M]`` agents that exert them (pedestrians first, then robots).
-            self_pairs: The first ``self_pairs`` sources are the pedestrians themselves.
-        """
-        valid = active[:, None] & sources_active[None, :]
-        n = min(len(active), self_pairs)
-        valid[np.arange(n), np.arange(n)] = False
-        return np.where(valid, 0.0, _FAR_M)
+    def set_pairs(self, valid: np.ndarray) -> None:
+        """Which pairs interact: ``bool [N, M]`` (False: self pairs, absent or invisible agents)."""
+        self._valid = np.ascontiguousarray(valid, dtype=bool)
+        self._padding = np.where(self._valid, 0.0, _FAR_M)
 
     def accelerations(
         self,
@@ -75,7 +105,6 @@ class SocialForceModel:
         sources: np.ndarray,
         source_velocities: np.ndarray,
         source_strength: np.ndarray,
-        padding: np.ndarray,
     ) -> np.ndarray:
         """Social-force acceleration of every pedestrian.
 
@@ -87,11 +116,23 @@ class SocialForceModel:
             sources: complex ``[M]`` m, agents that repel (the pedestrians first, then robots).
             source_velocities: complex ``[M]`` m/s.
             source_strength: ``[M]`` factor on V0 of each source.
-            padding: ``[N, M]`` m from :meth:`pair_padding`.
 
         Returns:
-            complex ``[N]`` accelerations [m/s^2].
+            complex ``[N]`` accelerations [m/s^2]; pairs are those of :meth:`set_pairs`.
         """
+        if self.kernel is not None:
+            return self._run_kernel(
+                positions,
+                velocities,
+                targets,
+                desired_speeds,
+                desired_speeds,
+                sources,
+                source_velocities,
+                source_strength,
+                0.0,
+            )
+        padding = self._padding
         to_target = targets - positions
         distance = np.abs(to_target)
         direction = to_target / np.maximum(distance, 1e-9)
@@ -101,6 +142,9 @@ class SocialForceModel:
         step = source_velocities * self.config.step_time  # s = v_b dt, [M]
         rel_ahead = rel - step
         d1 = np.abs(rel)
+        reach = np.abs(step) + self.config.interaction_cutoff
+        # Pairs beyond |s| + cutoff are switched off like absent ones (the kernel skips them).
+        padding = np.where(d1 > reach, _FAR_M, padding)
         d1 += padding
         d2 = np.abs(rel_ahead)
         d2 += padding
@@ -126,6 +170,78 @@ class SocialForceModel:
         if len(self.wall_start):
             acc = acc + self.wall_accelerations(positions)
         return np.asarray(acc)
+
+    def velocities_after(
+        self,
+        horizon: float,
+        positions: np.ndarray,
+        velocities: np.ndarray,
+        targets: np.ndarray,
+        desired_speeds: np.ndarray,
+        max_speeds: np.ndarray,
+        sources: np.ndarray,
+        source_velocities: np.ndarray,
+        source_strength: np.ndarray,
+    ) -> np.ndarray:
+        """Velocity ``complex [N]`` m/s after ``horizon`` s of constant social force, speed-capped.
+
+        Arguments as in :meth:`accelerations`, plus ``max_speeds [N]`` m/s.
+        """
+        if self.kernel is not None:
+            return self._run_kernel(
+                positions,
+                velocities,
+                targets,
+                desired_speeds,
+                max_speeds,
+                sources,
+                source_velocities,
+                source_strength,
+                horizon,
+            )
+        acc = self.accelerations(
+            positions,
+            velocities,
+            targets,
+            desired_speeds,
+            sources,
+            source_velocities,
+            source_strength,
+        )
+        return cap_speed(velocities + acc * horizon, max_speeds)
+
+    def _run_kernel(
+        self,
+        positions: np.ndarray,
+        velocities: np.ndarray,
+        targets: np.ndarray,
+        desired_speeds: np.ndarray,
+        max_speeds: np.ndarray,
+        sources: np.ndarray,
+        source_velocities: np.ndarray,
+        source_strength: np.ndarray,
+        horizon: float,
+    ) -> np.ndarray:
+        assert self.kernel is not None
+        out = np.empty(len(positions), dtype=np.complex128)
+        self._params[P_HORIZON] = horizon
+        self.kernel(
+            positions,
+            velocities,
+            targets,
+            desired_speeds,
+            max_speeds,
+            sources,
+            source_velocities,
+            source_strength,
+            self._valid,
+            self.wall_start,
+            self.wall_along,
+            self.wall_len_sq,
+            self._params,
+            out,
+        )
+        return out
 
     def wall_accelerations(self, positions: np.ndarray) -> np.ndarray:
         """Repulsion ``complex [N]`` m/s^2 from every wall segment (HM95 eq. 6, exponential)."""

@@ -98,6 +98,7 @@ class World:
         self.time = 0.0
         self.collisions: list[Collision] = []
         self._bodies: list[pymunk.Body] = []
+        self.num_rows = 0  # agents (robots and humans) in the world
         self._kinds: list[AgentKind] = []
         self._kind_index: list[int] = []
         self._kind_counts = {AgentKind.ROBOT: 0, AgentKind.HUMAN: 0, AgentKind.WALL: 0}
@@ -172,13 +173,9 @@ class World:
             self._kind_counts[kind] += 1
             self.space.add(body, shape)
         self._masses = np.concatenate([self._masses, np.asarray(masses, np.float64).reshape(-1)])
+        self.num_rows = len(self._bodies)
         self._order_dirty = True
         return np.arange(first_row, first_row + count)
-
-    @property
-    def num_rows(self) -> int:
-        """Number of agents (robots and humans) in the world."""
-        return len(self._bodies)
 
     # ------------------------------------------------------------------ state
     def set_kinematic(self, row: int, kinematic: bool) -> None:
@@ -232,6 +229,7 @@ class World:
         self._write_array = np.zeros((len(native_ids), 2), dtype=np.complex128)
         self._write_buffer = pymunk_batch.Buffer()
         self._write_buffer.set_float_buf(self._write_array.view(np.float64).reshape(-1))
+        self._io = _BatchIO(self.space, self._read_buffer, self._write_buffer)
         self._order_dirty = False
 
     def read_state(self) -> tuple[np.ndarray, np.ndarray]:
@@ -247,14 +245,7 @@ class World:
         """Like :meth:`read_state`, as complex ``x + 1j y`` arrays ``[rows]`` (fresh copies)."""
         if self._order_dirty:
             self._refresh_order()
-        self._read_buffer.clear()
-        pymunk_batch.get_space_bodies(
-            self.space,
-            _READ_FIELDS,
-            self._read_buffer,
-        )
-        native = np.frombuffer(self._read_buffer.float_buf(), dtype=np.complex128)
-        native = native.reshape(-1, 2)
+        native = self._io.read(self._read_buffer)
         if self._native_rows is None:
             state = native[: self.num_rows]
         else:
@@ -284,8 +275,8 @@ class World:
             agents = self._native_rows >= 0
             out[agents, 0] = velocities[self._native_rows[agents]]
             out[agents, 1] = forces[self._native_rows[agents]]
-        pymunk_batch.set_space_bodies(self.space, _WRITE_FIELDS, self._write_buffer)
-        self.space.step(self.physics_dt)
+        self._io.write(self._write_buffer)
+        self._io.step(self.physics_dt)
         self._substeps += 1
         self.time = self._substeps * self.physics_dt
 
@@ -312,3 +303,89 @@ class World:
 def _as_xy(values: np.ndarray) -> np.ndarray:
     """Complex ``[n]`` -> float ``[n, 2]`` (x, y)."""
     return np.column_stack([values.real, values.imag])
+
+
+class _BatchIO:
+    """``pymunk.batch`` reads and writes and ``Space.step`` without their per-call Python overhead.
+
+    At a few bodies the public wrappers cost more than the physics (a cffi struct allocated per
+    call, flag arithmetic, bookkeeping of deferred adds). This calls the same pymunk 7 C functions
+    with pre-built arguments, and falls back to the public API if pymunk's internals differ or a
+    deferred operation is pending. ``tests/sim`` checks that both paths give identical states.
+    """
+
+    def __init__(self, space: pymunk.Space, read: pymunk_batch.Buffer, write: pymunk_batch.Buffer):
+        self.space = space
+        self.fast = False
+        self._view: np.ndarray | None = None
+        self._view_ptr: Any = None
+        self._view_num = -1
+        try:
+            from pymunk._chipmunk import ffi, lib
+
+            self._each_body = lib.cpSpaceEachBody
+            self._space_step = lib.cpSpaceStep
+            self._space_ptr = space._space
+            self._get = ffi.addressof(lib, "pmSpaceBodyGetIteratorFuncBatched")
+            self._set = ffi.addressof(lib, "pmSpaceBodySetIteratorFuncBatched")
+            self._read_data = ffi.new("pmBatchedData *")
+            self._read_data.fields = _READ_FIELDS.value
+            self._read_data.floatArray = read._float_arr
+            self._read_data.intArray = read._int_arr
+            self._write_data = ffi.new("pmBatchedData *")
+            self._write_data.fields = _WRITE_FIELDS.value
+            self._write_data.floatArray = write._float_arr
+            self._write_data.intArray = write._int_arr
+            self._read_array = read._float_arr
+            self._write_array = write._float_arr
+            self._write_count = write._float_arr.num
+            _ = (space._bodies_to_check, space._add_later, space._remove_later)
+            _ = (space._post_step_callbacks, space._locked)
+            self.fast = True
+        except (ImportError, AttributeError):  # pragma: no cover - another pymunk build
+            self.fast = False
+
+    def read(self, buffer: pymunk_batch.Buffer) -> np.ndarray:
+        """Every body's (position, velocity) as complex ``[bodies, 2]``, in pymunk's order.
+
+        The result is a view of ``buffer`` and changes on the next read.
+        """
+        if not self.fast:
+            buffer.clear()
+            pymunk_batch.get_space_bodies(self.space, _READ_FIELDS, buffer)
+            return np.frombuffer(buffer.float_buf(), dtype=np.complex128).reshape(-1, 2)
+        array = self._read_array
+        array.num = 0
+        self._each_body(self._space_ptr, self._get, self._read_data)
+        # pymunk reuses its array unless it had to grow; keep a numpy view of it until then.
+        if self._view is None or array.arr != self._view_ptr or array.num != self._view_num:
+            self._view = np.frombuffer(buffer.float_buf(), dtype=np.complex128).reshape(-1, 2)
+            self._view_ptr, self._view_num = array.arr, array.num
+        return self._view
+
+    def write(self, buffer: pymunk_batch.Buffer) -> None:
+        """Set every body's velocity and force from ``buffer``."""
+        if self.fast:
+            self._write_array.num = 0
+            self._each_body(self._space_ptr, self._set, self._write_data)
+            self._write_array.num = self._write_count
+        else:
+            pymunk_batch.set_space_bodies(self.space, _WRITE_FIELDS, buffer)
+
+    def step(self, dt: float) -> None:
+        """``space.step(dt)``."""
+        space = self.space
+        pending = (
+            space._bodies_to_check
+            or space._add_later
+            or space._remove_later
+            or space._post_step_callbacks
+        )
+        if not self.fast or pending:
+            space.step(dt)
+            return
+        space._locked = True
+        try:
+            self._space_step(self._space_ptr, dt)
+        finally:
+            space._locked = False

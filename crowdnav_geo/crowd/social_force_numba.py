@@ -1,0 +1,111 @@
+"""The social-force kernel compiled with numba (optional: ``pip install crowdnav-geo[fast]``).
+
+It computes exactly the formulas of :mod:`crowdnav_geo.crowd.social_force` (the numpy reference)
+in one compiled pass over the pairs, which removes numpy's per-call overhead that dominates small
+crowds. :func:`load_kernel` returns None when numba is not installed; the caller then uses numpy.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from functools import cache
+from typing import Any
+
+import numpy as np
+
+# Layout of the ``params`` vector passed to the kernel.
+P_INV_TAU, P_STRENGTH, P_INV_RANGE, P_STEP_TIME, P_COS_FOV, P_OUT_OF_VIEW = range(6)
+P_WALL_STRENGTH, P_WALL_INV_RANGE, P_WALL_THICKNESS, P_HORIZON, P_CUTOFF = range(6, 11)
+NUM_PARAMS = 11
+
+
+def _kernel(
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    targets: np.ndarray,
+    speeds: np.ndarray,
+    max_speeds: np.ndarray,
+    sources: np.ndarray,
+    source_velocities: np.ndarray,
+    source_strength: np.ndarray,
+    valid: np.ndarray,
+    wall_start: np.ndarray,
+    wall_along: np.ndarray,
+    wall_len_sq: np.ndarray,
+    params: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Accelerations into ``out`` (complex ``[N]``); arguments as in ``SocialForceModel``.
+
+    With ``params[P_HORIZON] > 0`` it writes instead the velocity after that horizon, capped at
+    ``max_speeds``.
+    """
+    inv_tau, strength, inv_range = params[0], params[1], params[2]
+    step_time, cos_fov, out_of_view = params[3], params[4], params[5]
+    wall_strength, wall_inv_range, wall_thickness = params[6], params[7], params[8]
+    horizon, cutoff = params[9], params[10]
+    for a in range(positions.shape[0]):
+        px, py = positions[a].real, positions[a].imag
+        tx, ty = targets[a].real - px, targets[a].imag - py
+        norm = max(math.sqrt(tx * tx + ty * ty), 1e-9)
+        ex, ey = tx / norm, ty / norm
+        vx, vy = velocities[a].real, velocities[a].imag
+        ax = (speeds[a] * ex - vx) * inv_tau
+        ay = (speeds[a] * ey - vy) * inv_tau
+        for b in range(sources.shape[0]):
+            if not valid[a, b]:
+                continue
+            rx, ry = px - sources[b].real, py - sources[b].imag
+            sx, sy = source_velocities[b].real * step_time, source_velocities[b].imag * step_time
+            s_sq = sx * sx + sy * sy
+            d1_sq = rx * rx + ry * ry
+            reach = math.sqrt(s_sq) + cutoff
+            if d1_sq > reach * reach:
+                continue
+            qx, qy = rx - sx, ry - sy
+            d1 = math.sqrt(d1_sq)
+            d2 = math.sqrt(qx * qx + qy * qy)
+            total = d1 + d2
+            two_b = math.sqrt(max(total * total - s_sq, 4e-6))
+            magnitude = strength * source_strength[b] * math.exp(-0.5 * two_b * inv_range)
+            magnitude *= total / two_b
+            inv1, inv2 = 1.0 / max(d1, 1e-12), 1.0 / max(d2, 1e-12)
+            fx = (rx * inv1 + qx * inv2) * magnitude
+            fy = (ry * inv1 + qy * inv2) * magnitude
+            if ex * rx + ey * ry > -cos_fov * d1:  # the other is outside the field of view
+                fx *= out_of_view
+                fy *= out_of_view
+            ax += fx
+            ay += fy
+        for w in range(wall_start.shape[0]):
+            rx, ry = px - wall_start[w].real, py - wall_start[w].imag
+            lx, ly = wall_along[w].real, wall_along[w].imag
+            t = min(max((rx * lx + ry * ly) / wall_len_sq[w], 0.0), 1.0)
+            wx, wy = rx - t * lx, ry - t * ly
+            dist = max(math.sqrt(wx * wx + wy * wy), 1e-6)
+            magnitude = wall_strength * math.exp(-(dist - wall_thickness) * wall_inv_range) / dist
+            ax += magnitude * wx
+            ay += magnitude * wy
+        if horizon > 0.0:
+            vx += ax * horizon
+            vy += ay * horizon
+            speed = math.sqrt(vx * vx + vy * vy)
+            if speed > max_speeds[a]:
+                scale = max_speeds[a] / speed
+                vx *= scale
+                vy *= scale
+            out[a] = complex(vx, vy)
+        else:
+            out[a] = complex(ax, ay)
+
+
+@cache
+def load_kernel() -> Callable[..., Any] | None:
+    """The compiled kernel (compiled once, cached on disk by numba), or None without numba."""
+    try:
+        import numba
+    except ImportError:
+        return None
+    compiled: Callable[..., Any] = numba.njit(cache=True, nogil=True)(_kernel)
+    return compiled
