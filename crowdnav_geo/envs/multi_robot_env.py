@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -109,14 +108,12 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
         self._renderer: Any = None
 
     # ------------------------------------------------------------------ spaces (cached)
-    @functools.lru_cache(maxsize=None)  # noqa: B019 - one entry per agent name, env-lifetime
     def observation_space(self, agent: str) -> spaces.Dict:
-        """The same Dict space for every agent (cached, so it is the same object each call)."""
+        """The same Dict space for every agent, built once (the same object on every call)."""
         return self._space
 
-    @functools.lru_cache(maxsize=None)  # noqa: B019
     def action_space(self, agent: str) -> spaces.Space[Any]:
-        """The single-robot action space."""
+        """The single-robot action space, built once."""
         return self._action_space
 
     # ------------------------------------------------------------------ API

@@ -17,6 +17,7 @@ import numpy as np
 BACKGROUND = (250, 250, 247)
 WALL_COLOR = (60, 60, 60)
 ROBOT_COLOR = (235, 180, 20)
+ROBOT_TRAIL_COLOR = (225, 150, 0)
 GOAL_COLOR = (200, 30, 30)
 TEXT_COLOR = (30, 30, 30)
 GRID_COLOR = (228, 228, 224)
@@ -73,6 +74,9 @@ def ellipse_outline(
 class CrowdRenderer:
     """Draws scenes produced by :meth:`CrowdGeoEnv.render_scene`.
 
+    The view is fitted to the robot, its goal, the walls and the humans at the first frame of each
+    episode (``time == 0``); the robot's path since then is drawn as a trail.
+
     Args:
         mode: ``"rgb_array"`` (return ``uint8 [H, W, 3]``) or ``"human"`` (show a window).
         size: window size [pixels].
@@ -126,6 +130,8 @@ class CrowdRenderer:
         pg = self.pygame
         if self._bounds is None or scene["time"] == 0.0:
             self._fit(scene)
+            self._robot_trail: list[np.ndarray] = []
+        self._robot_trail.append(np.asarray(scene["robot"], dtype=np.float64).copy())
         canvas = pg.Surface((self.size, self.size))
         canvas.fill(BACKGROUND)
         self._draw_grid(canvas)
@@ -222,6 +228,9 @@ class CrowdRenderer:
         pg.draw.line(
             canvas, GOAL_COLOR, goal + np.array([-arm, arm]), goal + np.array([arm, -arm]), 2
         )
+        if len(self._robot_trail) >= 2:
+            path = [tuple(p) for p in self.to_pixels(np.stack(self._robot_trail))]
+            pg.draw.lines(canvas, ROBOT_TRAIL_COLOR, False, path, 2)
         robot = np.asarray(scene["robot"])
         radius_m = float(scene["robot_radius"])
         center = self.to_pixels(robot)
