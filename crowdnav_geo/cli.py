@@ -18,6 +18,7 @@ from crowdnav_geo.errors import CrowdGeoError
 COMMAND_MODULES: tuple[str, ...] = (
     "crowdnav_geo.demo_cli",
     "crowdnav_geo.data.cli",
+    "crowdnav_geo.forecast.cli",
 )
 
 
