@@ -46,6 +46,18 @@ class HumanForecast:
     rho: np.ndarray
     mask: np.ndarray
     samples: np.ndarray | None = None
+    _table: np.ndarray | None = None
+
+    def table(self) -> np.ndarray:
+        """float32 [H, 12, 5]: x, y, sigma_x, sigma_y, rho per human and frame (built once)."""
+        if self._table is None:
+            table = np.empty((self.mask.shape[0], PRED_FRAMES, 5), dtype=np.float32)
+            table[..., 0:2] = self.mean.transpose(1, 0, 2)
+            table[..., 2:4] = self.sigma.transpose(1, 0, 2)
+            table[..., 4] = self.rho.T
+            table[~self.mask] = 0.0
+            self._table = table
+        return self._table
 
     @classmethod
     def empty(cls, num_humans: int) -> HumanForecast:

@@ -285,6 +285,7 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
         positions, history_present = self.sim.history.last(8)
         history, mask = fill_history(np.asarray(positions), np.asarray(history_present, bool))
         samples = self.config.forecast.num_samples
+        assert self._forecaster is not None
         return predict_batch(
             self._forecaster,
             [history],

@@ -6,6 +6,7 @@ Adding one means subclassing :class:`ObservationType` and decorating it with
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -125,13 +126,22 @@ class CrowdObservation(ObservationType):
     def observe(self, state: CrowdState, forecast: HumanForecast) -> Observation:
         """Vectorised over humans: one argsort picks the K nearest present ones."""
         k = self.max_humans
-        robot = np.empty(8, dtype=np.float32)
-        robot[0:2] = state.goal - state.robot_position
-        robot[2:4] = state.robot_velocity
-        robot[4] = state.robot_radius
-        robot[5] = state.preferred_speed
-        robot[6] = np.cos(state.heading)
-        robot[7] = np.sin(state.heading)
+        px, py = state.robot_position
+        gx, gy = state.goal
+        vx, vy = state.robot_velocity
+        robot = np.array(
+            [
+                gx - px,
+                gy - py,
+                vx,
+                vy,
+                state.robot_radius,
+                state.preferred_speed,
+                math.cos(state.heading),
+                math.sin(state.heading),
+            ],
+            dtype=np.float32,
+        )
         np.clip(robot, self._robot_low, self._robot_high, out=robot)
 
         humans = np.zeros((k, 6), dtype=np.float32)
@@ -149,11 +159,10 @@ class CrowdObservation(ObservationType):
             np.clip(humans, self._human_low, self._human_high, out=humans)
             has_forecast = forecast.mask[order]
             if has_forecast.any():
-                chosen = forecast.mean[:, order] - state.robot_position  # [12, n, 2]
-                forecasts[:n, :, 0:2] = chosen.transpose(1, 0, 2)
-                forecasts[:n, :, 2:4] = forecast.sigma[:, order].transpose(1, 0, 2)
-                forecasts[:n, :, 4] = forecast.rho[:, order].T
-                forecasts[:n][~has_forecast] = 0.0
+                rows = forecast.table()[order]  # [n, 12, 5], zero where not forecast
+                rows[..., 0:2] -= state.robot_position.astype(np.float32)
+                rows[~has_forecast] = 0.0
+                forecasts[:n] = rows
                 forecast_mask[:n] = has_forecast
                 np.clip(forecasts, self._forecast_low, self._forecast_high, out=forecasts)
         return {

@@ -2,7 +2,6 @@ from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
-import pytest
 
 import crowdnav_geo  # noqa: F401
 from crowdnav_geo.envs.config import make_env_config
@@ -59,7 +58,6 @@ def test_predictive_planner_beats_goal_seeking_on_collisions():
     assert predictive["forecast_pairs_scored"] > 0
 
 
-@pytest.mark.slow
 def test_sb3_ppo_smoke():
     import torch
     from stable_baselines3 import PPO
