@@ -7,6 +7,7 @@ CrowdNav-style table and writes ``docs/results/env_planner_forecasters.{md,json}
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 import gymnasium as gym
@@ -53,7 +54,11 @@ def main() -> None:
         f"{table}\n\nReproduce: `{command}`\n"
     )
     atomic_write_text(args.out.with_suffix(".md"), text)
-    atomic_write_json(args.out.with_suffix(".json"), {"command": command, "rows": rows})
+    plain = {
+        label: {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
+        for label, row in rows.items()
+    }  # strict JSON has no NaN
+    atomic_write_json(args.out.with_suffix(".json"), {"command": command, "rows": plain})
     print(f"wrote {args.out.with_suffix('.md')}")
 
 
