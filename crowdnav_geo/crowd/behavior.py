@@ -90,6 +90,8 @@ class HumanBehavior(ABC):
 
 B = TypeVar("B", bound=type[HumanBehavior])
 
+ARRIVAL_SLOWDOWN_M = 1.0  # [m] pedestrians that stop at their goal slow down within this of it
+
 #: name -> HumanBehavior subclass
 BEHAVIORS: dict[str, type[HumanBehavior]] = {}
 
@@ -133,23 +135,37 @@ class SocialForceCrowd:
 
     def __init__(self, config: CrowdConfig, layout: ScenarioLayout, num_robots: int) -> None:
         self.config = config
-        self.model = SocialForceModel(config.social_force, layout.all_wall_segments())
+        self.model = SocialForceModel(
+            config.social_force, layout.all_wall_segments(), config.human_radius
+        )
         self.num_robots = num_robots
         factor = config.social_force.robot_strength_factor if config.robot_visible else 0.0
         self.robot_strength = np.full(num_robots, factor)
         self._pairs_key = b""
 
-    def _update_pairs(self, active: np.ndarray, sources_present: np.ndarray) -> None:
+    def _update_pairs(
+        self, active: np.ndarray, sources_present: np.ndarray, robots_only: np.ndarray | None
+    ) -> None:
         """Tell the model which pairs interact (humans are sources after the robots)."""
         key = active.tobytes() + sources_present.tobytes()
+        if robots_only is not None:
+            key += robots_only.tobytes()
         if key == self._pairs_key:
             return
         valid = active[:, None] & sources_present[None, :]
         h = len(active)
+        if robots_only is not None:
+            valid[robots_only, self.num_robots :] = False
         valid[np.arange(h), self.num_robots + np.arange(h)] = False
         if not self.config.robot_visible:
             valid[:, : self.num_robots] = False
-        self.model.set_pairs(valid)
+        radii = np.concatenate(
+            [
+                np.full(self.num_robots, self.config.robot_radius),
+                np.full(h, self.config.human_radius),
+            ]
+        )
+        self.model.set_pairs(valid, radii)
         self._pairs_key = key
 
     def velocities(
@@ -161,10 +177,22 @@ class SocialForceCrowd:
         active: np.ndarray,
         sources_present: np.ndarray,
         horizon: float,
+        robots_only: np.ndarray | None = None,
     ) -> np.ndarray:
-        """Capped velocity ``complex [H]`` after ``horizon`` s under the social force."""
+        """Capped velocity ``complex [H]`` after ``horizon`` s under the social force.
+
+        Args:
+            state: All agents now.
+            targets: complex ``[H]`` m, where each pedestrian walks to.
+            desired_speeds: ``[H]`` m/s.
+            max_speeds: ``[H]`` m/s.
+            active: ``bool [H]`` pedestrians that feel forces.
+            sources_present: ``bool [R + H]`` agents that exert them.
+            horizon: [s].
+            robots_only: ``bool [H]`` pedestrians repelled by robots (and walls) only.
+        """
         positions, velocities = state.humans
-        self._update_pairs(active, sources_present)
+        self._update_pairs(active, sources_present, robots_only)
         return self.model.velocities_after(
             horizon,
             positions,
@@ -187,7 +215,8 @@ class SocialForceBehavior(HumanBehavior):
     """Every pedestrian walks to its goal under the Helbing & Molnár social force.
 
     On arrival (within ``config.goal_tolerance``) a pedestrian gets a new goal from the scenario if
-    ``config.new_goal_on_arrival``, otherwise its desired speed drops to zero and it stands.
+    ``config.new_goal_on_arrival``; otherwise its desired speed falls linearly within
+    ``ARRIVAL_SLOWDOWN_M`` of the goal and it stands there.
     """
 
     name = "social_force"
@@ -228,6 +257,10 @@ class SocialForceBehavior(HumanBehavior):
         """Social-force velocity of every pedestrian after ``horizon`` s."""
         positions, _ = state.humans
         targets = self.scenario.steering_targets(positions, self.goals)
+        speeds = self.desired_speeds
+        if not self.config.new_goal_on_arrival:  # slow down to stand at the goal
+            closeness = np.abs(self.goals - positions) * (1.0 / ARRIVAL_SLOWDOWN_M)
+            speeds = speeds * np.minimum(closeness, 1.0)
         return self.crowd.velocities(
-            state, targets, self.desired_speeds, self.max_speeds, self._all, self._sources, horizon
+            state, targets, speeds, self.max_speeds, self._all, self._sources, horizon
         )

@@ -39,6 +39,9 @@ class SocialForceConfig:
     field_of_view: float = 200.0  # [deg] 2 phi, the angle of full sensitivity (HM95)
     out_of_view_factor: float = 0.5  # c, weight of forces from behind (HM95)
     robot_strength_factor: float = 1.0  # factor on V0 for a visible robot (ours; 1: a person)
+    use_body_radii: bool = (
+        True  # agent potentials on gaps between body surfaces (ours; HM95: points)
+    )
     interaction_cutoff: float = (
         3.0  # [m] skip pairs farther than |s| + this (force < 5e-5 V0/sigma)
     )
@@ -129,7 +132,7 @@ class CrowdConfig:
     num_robots: int = 1  # robots (reset(num_robots=...) overrides it)
     dt: float = 0.4  # [s] control step (the forecaster's frame period by default)
     physics_substeps: int = 2  # pymunk sub-steps per control step (0.2 s each by default)
-    force_updates: int = 1  # behaviour (social-force) evaluations per control step
+    force_updates: int = 2  # behaviour (social-force) evaluations per control step
     frame_period: float = 0.4  # [s] period of the history frames handed to the forecaster
     history_frames: int = 20  # frames kept in the history ring buffer
     human_radius: float = 0.3  # [m]

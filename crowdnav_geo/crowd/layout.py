@@ -27,6 +27,8 @@ class ScenarioLayout:
         robot_starts: ``[R, 2]`` m.
         robot_goals: ``[R, 2]`` m.
         desired_speeds: ``[H]`` m/s, or None to sample them from the social-force config.
+        recorded_humans: The humans come from a recording, which may have them overlap each
+            other (they are kinematic); robots must still be clear of them.
     """
 
     walls: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 2)))
@@ -36,6 +38,7 @@ class ScenarioLayout:
     robot_starts: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     robot_goals: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     desired_speeds: np.ndarray | None = None
+    recorded_humans: bool = False
 
     def all_wall_segments(self) -> np.ndarray:
         """Walls plus every obstacle edge, ``[S', 2, 2]`` m."""
@@ -153,6 +156,7 @@ def validate_layout(
                 f"(free distance {clearance[i]:.3f} m < radius {radius} m)"
             )
     bodies = np.concatenate([layout.robot_starts, layout.human_starts]).reshape(-1, 2)
+    num_robots = len(layout.robot_starts)
     radii = np.concatenate(
         [
             np.full(len(layout.robot_starts), robot_radius),
@@ -164,6 +168,8 @@ def validate_layout(
             radii[:, None] + radii[None]
         )
         np.fill_diagonal(gaps, np.inf)
+        if layout.recorded_humans:
+            gaps[num_robots:, num_robots:] = np.inf
         a, b = np.unravel_index(int(np.argmin(gaps)), gaps.shape)
         if gaps[a, b] < -1e-9:
             names = ["robot"] * len(layout.robot_starts) + ["human"] * len(layout.human_starts)

@@ -1,11 +1,14 @@
 """The :class:`CrowdSimulation` facade: one object that the environments step.
 
 One control step (``config.dt``, 0.4 s by default) is split into ``config.physics_substeps`` pymunk
-sub-steps (2 by default, so 0.2 s each). The pedestrians' behaviour is evaluated
-``config.force_updates`` times per control step (once by default, as PySocialForce does at its
-0.4 s step); its force is held and re-applied on every sub-step in between, because pymunk clears
-forces after each ``space.step``. Robots are dynamic bodies whose velocity is set to the command on
-every sub-step; pymunk resolves every contact and reports it as a :class:`Collision`.
+sub-steps (2 by default, so a fixed 0.2 s physics step). 0.2 s is the longest step at which two
+bodies of 0.3 m radius closing at 3 m/s (a robot at 1 m/s meeting a pedestrian at 2 m/s) cannot
+pass through each other between steps (0.6 m gap), and it keeps one control step with 5 humans in
+the tens of microseconds. The pedestrians' behaviour is evaluated ``config.force_updates`` times
+per control step (2 by default: every sub-step); its force is held and re-applied on each sub-step
+in between, because pymunk clears forces after each ``space.step``. Robots are dynamic bodies whose
+velocity is set to the command on every sub-step; pymunk resolves every contact and reports it as a
+:class:`Collision`.
 """
 
 from __future__ import annotations
@@ -191,6 +194,15 @@ class CrowdSimulation:
             entry = self._behavior.kinematic_positions(world.time)[changed_in]
             world.teleport(r + changed_in, _xy(entry))
 
+    def _update_presence(self) -> None:
+        """Apply entries and exits at the current time (behaviours with ``changes_presence``)."""
+        world = self._require_world()
+        present = self._behavior.present(world.time)
+        if not np.array_equal(present, self._present):
+            self._apply_presence(present)
+            self._sync_kinematic()
+            self._positions, self._velocities = world.read_state_complex()
+
     def _sync_kinematic(self) -> None:
         kinematic = self._behavior.kinematic()
         if np.array_equal(kinematic, self._kinematic):
@@ -238,10 +250,6 @@ class CrowdSimulation:
         r = self.num_robots
         behavior.update(AgentState(world.time, self._positions, self._velocities, r), self._rng)
         if behavior.changes_presence:
-            present = behavior.present(world.time)
-            if not np.array_equal(present, self._present):
-                self._apply_presence(present)
-                self._positions, self._velocities = world.read_state_complex()
             self._sync_kinematic()
         kinematic = self._kinematic
         any_kinematic = behavior.changes_presence and bool(kinematic.any())
@@ -266,6 +274,8 @@ class CrowdSimulation:
                 previous = self._positions
                 world.substep(velocities, forces)
                 self._positions, self._velocities = world.read_state_complex()
+                if behavior.changes_presence:
+                    self._update_presence()
                 self._record_frames(previous, world.time - h, world.time)
         if not math.isfinite(abs(self._positions.sum()) + abs(self._velocities.sum())):
             self._raise_non_finite()

@@ -52,12 +52,15 @@ class SocialForceModel:
         config: Model constants (:class:`SocialForceConfig`); ``config.backend`` picks the numpy
             reference or the numba kernel (``"auto"``: numba when installed).
         walls: Wall segments ``float [S, 2, 2]`` m (polygon edges included).
+        human_radius: Body radius [m] of the pedestrians, used when ``config.use_body_radii``.
 
     Raises:
         ConfigError: ``backend="numba"`` without numba installed.
     """
 
-    def __init__(self, config: SocialForceConfig, walls: np.ndarray) -> None:
+    def __init__(
+        self, config: SocialForceConfig, walls: np.ndarray, human_radius: float = 0.3
+    ) -> None:
         self.config = config
         self.kernel = None if config.backend == "numpy" else load_kernel()
         if config.backend == "numba" and self.kernel is None:
@@ -85,16 +88,32 @@ class SocialForceModel:
         params[P_OUT_OF_VIEW] = self.out_of_view
         params[P_WALL_STRENGTH] = self.wall_strength
         params[P_WALL_INV_RANGE] = self.wall_inv_range
-        params[P_WALL_THICKNESS] = WALL_THICKNESS_M
+        self.human_radius = human_radius if config.use_body_radii else 0.0
+        # Walls act on the distance from the pedestrian's centre to the wall surface, as in HM95:
+        # measured from the body surface instead, a 1.2 m door would repel more than the goal pulls.
+        self.wall_offset = WALL_THICKNESS_M
+        params[P_WALL_THICKNESS] = self.wall_offset
         params[P_CUTOFF] = config.interaction_cutoff
         self._params = params
         self._valid = np.zeros((0, 0), dtype=bool)
         self._padding = np.zeros((0, 0))
+        self._contact = np.zeros(0)
 
-    def set_pairs(self, valid: np.ndarray) -> None:
-        """Which pairs interact: ``bool [N, M]`` (False: self pairs, absent or invisible agents)."""
+    def set_pairs(self, valid: np.ndarray, source_radii: np.ndarray | None = None) -> None:
+        """Which pairs interact and how large the sources are.
+
+        Args:
+            valid: ``bool [N, M]`` (False: self pairs, absent or invisible agents).
+            source_radii: ``[M]`` m body radii of the sources (default: pedestrians' radius).
+        """
         self._valid = np.ascontiguousarray(valid, dtype=bool)
         self._padding = np.where(self._valid, 0.0, _FAR_M)
+        radii = np.full(valid.shape[1], self.human_radius) if source_radii is None else source_radii
+        self._contact = (
+            np.asarray(radii, np.float64) + self.human_radius
+            if self.config.use_body_radii
+            else np.zeros(valid.shape[1])
+        )
 
     def accelerations(
         self,
@@ -140,11 +159,15 @@ class SocialForceModel:
 
         rel = positions[:, None] - sources  # r = x_a - x_b, [N, M]
         step = source_velocities * self.config.step_time  # s = v_b dt, [M]
-        rel_ahead = rel - step
         d1 = np.abs(rel)
         reach = np.abs(step) + self.config.interaction_cutoff
         # Pairs beyond |s| + cutoff are switched off like absent ones (the kernel skips them).
         padding = np.where(d1 > reach, _FAR_M, padding)
+        if self.config.use_body_radii:  # the potential acts on the gap between body surfaces
+            gap = np.maximum(d1 - self._contact, 0.01)
+            rel = rel * (gap / np.maximum(d1, 1e-12))
+            d1 = gap
+        rel_ahead = rel - step
         d1 += padding
         d2 = np.abs(rel_ahead)
         d2 += padding
@@ -234,6 +257,7 @@ class SocialForceModel:
             sources,
             source_velocities,
             source_strength,
+            self._contact,
             self._valid,
             self.wall_start,
             self.wall_along,
@@ -249,7 +273,7 @@ class SocialForceModel:
         t = (rel.real * self.wall_along.real + rel.imag * self.wall_along.imag) / self.wall_len_sq
         away = rel - np.clip(t, 0.0, 1.0) * self.wall_along
         dist = np.maximum(np.abs(away), 1e-6)
-        magnitude = self.wall_strength * np.exp(-(dist - WALL_THICKNESS_M) * self.wall_inv_range)
+        magnitude = self.wall_strength * np.exp(-(dist - self.wall_offset) * self.wall_inv_range)
         return np.asarray((magnitude * away / dist).sum(axis=1))
 
 

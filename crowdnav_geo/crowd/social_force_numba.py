@@ -29,6 +29,7 @@ def _kernel(
     sources: np.ndarray,
     source_velocities: np.ndarray,
     source_strength: np.ndarray,
+    contact: np.ndarray,
     valid: np.ndarray,
     wall_start: np.ndarray,
     wall_along: np.ndarray,
@@ -63,8 +64,12 @@ def _kernel(
             reach = math.sqrt(s_sq) + cutoff
             if d1_sq > reach * reach:
                 continue
-            qx, qy = rx - sx, ry - sy
             d1 = math.sqrt(d1_sq)
+            if contact[b] > 0.0:  # measure the potential on the gap between body surfaces
+                gap = max(d1 - contact[b], 0.01)
+                shrink = gap / max(d1, 1e-12)
+                rx, ry, d1 = rx * shrink, ry * shrink, gap
+            qx, qy = rx - sx, ry - sy
             d2 = math.sqrt(qx * qx + qy * qy)
             total = d1 + d2
             two_b = math.sqrt(max(total * total - s_sq, 4e-6))
@@ -108,4 +113,10 @@ def load_kernel() -> Callable[..., Any] | None:
     except ImportError:
         return None
     compiled: Callable[..., Any] = numba.njit(cache=True, nogil=True)(_kernel)
+    # Compile (or load from numba's disk cache) now, not in the middle of an episode.
+    one, ones, pair = np.zeros(1, np.complex128), np.ones(1), np.zeros((1, 1), bool)
+    # positions velocities targets speeds max_speeds sources source_vel strength contact valid
+    # wall_start wall_along wall_len_sq params out
+    args = (one, one, one, ones, ones, one, one, ones, ones, pair, one, one, ones)
+    compiled(*args, np.zeros(NUM_PARAMS), np.zeros(1, np.complex128))
     return compiled

@@ -42,6 +42,9 @@ _READ_FIELDS = pymunk_batch.BodyFields.POSITION | pymunk_batch.BodyFields.VELOCI
 _WRITE_FIELDS = pymunk_batch.BodyFields.VELOCITY | pymunk_batch.BodyFields.FORCE
 
 
+_DYNAMIC = pymunk.Body.DYNAMIC
+
+
 class AgentKind(IntEnum):
     """Collision types of the shapes in the world."""
 
@@ -293,6 +296,10 @@ class World:
     # ------------------------------------------------------------------ callbacks
     def _on_begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
         shape_a, shape_b = arbiter.shapes
+        if shape_a.body.body_type != _DYNAMIC and shape_b.body.body_type != _DYNAMIC:
+            # Two replayed (kinematic) pedestrians may overlap in the recording: not a collision.
+            arbiter.process_collision = False
+            return
         _, index_a = self._shape_owner[id(shape_a)]
         _, index_b = self._shape_owner[id(shape_b)]
         if data in ("robot-robot", "human-human") and index_a > index_b:

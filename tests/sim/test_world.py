@@ -1,0 +1,133 @@
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from crowdnav_geo.errors import ConfigError
+from crowdnav_geo.sim import (
+    AgentKind,
+    HistoryBuffer,
+    World,
+    point_segment_distances,
+    points_in_polygon,
+)
+
+
+def test_sim_imports_no_torch_or_pygame():
+    # gymnasium is imported by the package root (environment registration), not by sim/crowd.
+    code = (
+        "import sys, crowdnav_geo.sim, crowdnav_geo.crowd; "
+        "bad = [m for m in ('torch', 'pygame') if m in sys.modules]; "
+        "print(','.join(bad))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""
+
+
+def _world(physics_dt: float = 0.2) -> World:
+    world = World(physics_dt)
+    world.add_walls(np.array([[[-5.0, -2.0], [5.0, -2.0]]]))
+    world.add_agents(AgentKind.ROBOT, np.array([[-2.0, 0.0]]), np.array([0.3]), np.array([80.0]))
+    world.add_agents(
+        AgentKind.HUMAN, np.array([[2.0, 0.0], [4.0, 3.0]]), np.full(2, 0.3), np.full(2, 80.0)
+    )
+    return world
+
+
+def _drive(world: World, steps: int, robot_velocity: complex) -> list:
+    collisions = []
+    for _ in range(steps):
+        _, velocities = world.read_state_complex()
+        velocities[0] = robot_velocity
+        world.substep(velocities, np.zeros_like(velocities))
+        collisions += world.pop_collisions()
+    return collisions
+
+
+def test_robot_human_collision_is_recorded_once_with_indices_and_time():
+    world = _world()
+    collisions = _drive(world, 20, 1.0 + 0j)
+    robot_human = [c for c in collisions if c.kind == "robot-human"]
+    assert len(robot_human) == 1
+    hit = robot_human[0]
+    assert (hit.a, hit.b) == (0, 0)
+    # centres start 4 m apart and touch at 0.6 m, after 3.4 m at 1 m/s (sub-step granularity)
+    assert 3.2 <= hit.time <= 3.8
+
+
+def test_robot_wall_collision_and_robot_stays_on_its_side():
+    world = _world()
+    collisions = _drive(world, 30, -1.0j)
+    assert any(c.kind == "robot-wall" and c.a == 0 and c.b == 0 for c in collisions)
+    positions, _ = world.read_state()
+    assert positions[0, 1] > -2.0  # pushed back, not through the wall
+
+
+def test_force_drives_a_body_like_newton():
+    world = World(0.1)
+    world.add_agents(AgentKind.HUMAN, np.array([[0.0, 0.0]]), np.array([0.3]), np.array([80.0]))
+    positions, velocities = world.read_state_complex()
+    for _ in range(10):  # 80 N on 80 kg for 1 s -> 1 m/s
+        world.substep(velocities, np.array([80.0 + 0j]))
+        positions, velocities = world.read_state_complex()
+    assert velocities[0] == pytest.approx(1.0 + 0j)
+    # pymunk moves with the velocity at the start of a step: sum_{k<10} 0.1 k * 0.1 = 0.45 m
+    assert positions[0].real == pytest.approx(0.45)
+
+
+def test_fast_batch_io_matches_public_pymunk_api():
+    results = []
+    for fast in (True, False):
+        world = _world()
+        world.read_state()
+        world._io.fast = fast
+        for k in range(25):
+            _, velocities = world.read_state_complex()
+            velocities[0] = 1.0 + 0.1j
+            forces = np.array([0j, -40.0 + 5j * k, 3.0 - 2j])
+            world.substep(velocities, forces)
+        results.append(world.read_state())
+    np.testing.assert_array_equal(results[0][0], results[1][0])
+    np.testing.assert_array_equal(results[0][1], results[1][1])
+
+
+def test_kinematic_switch_keeps_rows():
+    world = _world()
+    world.set_kinematic(1, True)
+    world.teleport(np.array([2]), np.array([[7.0, 7.0]]))
+    positions, _ = world.read_state()
+    np.testing.assert_allclose(positions, [[-2.0, 0.0], [2.0, 0.0], [7.0, 7.0]])
+    assert world.is_kinematic().tolist() == [False, True, False]
+
+
+@pytest.mark.parametrize("dt", [0.0, -0.1, float("nan")])
+def test_bad_physics_dt(dt):
+    with pytest.raises(ConfigError, match="physics_dt"):
+        World(dt)
+
+
+def test_history_ring_buffer_order_padding_and_wraparound():
+    history = HistoryBuffer(capacity=4, num_agents=2)
+    history.append(np.zeros((2, 2)) + 1, np.array([True, False]))
+    positions, present = history.last(3)
+    assert present.tolist() == [[False, False], [False, False], [True, False]]
+    assert positions[2, 0, 0] == 1 and positions[:2].sum() == 0
+    for k in range(2, 8):
+        history.append(np.full((2, 2), float(k)), np.array([True, True]))
+    positions, present = history.last(4)
+    assert positions[:, 0, 0].tolist() == [4.0, 5.0, 6.0, 7.0]
+    assert present.all()
+    with pytest.raises(ValueError):
+        history.last(5)
+
+
+def test_point_segment_distance_and_polygon():
+    segments = np.array([[[0.0, 0.0], [2.0, 0.0]], [[0.0, 0.0], [0.0, 2.0]]])
+    points = np.array([[1.0, 1.0], [3.0, 0.0], [-1.0, -1.0]])
+    expected = [[1.0, 1.0], [1.0, 3.0], [np.sqrt(2), np.sqrt(2)]]
+    np.testing.assert_allclose(point_segment_distances(points, segments), expected)
+    square = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]])
+    assert points_in_polygon(points, square).tolist() == [True, False, False]
