@@ -87,7 +87,7 @@ def fill_history(positions: np.ndarray, present: np.ndarray) -> tuple[np.ndarray
 
     Returns:
         filled: float64 [8, H, 2]; frames before a pedestrian's first known one repeat that one,
-            later gaps repeat the last known position.
+            later gaps repeat the last known position; slots absent in all 8 frames are zero.
         mask: bool [H], pedestrians present at the current (last) frame.
     """
     frames, humans = present.shape
@@ -95,8 +95,10 @@ def fill_history(positions: np.ndarray, present: np.ndarray) -> tuple[np.ndarray
     last_seen = np.maximum.accumulate(np.where(present, frame_index, -1), axis=0)
     first_seen = np.argmax(present, axis=0)
     source = np.where(last_seen < 0, first_seen[None, :], last_seen)
-    filled = positions[source, np.arange(humans)[None, :]]
-    return filled.astype(np.float64, copy=False), present[-1].copy()
+    filled = positions[source, np.arange(humans)[None, :]].astype(np.float64)
+    # slots never present in the window hold parked positions (possibly far away): zero them
+    filled[:, ~present.any(axis=0)] = 0.0
+    return filled, present[-1].copy()
 
 
 @functools.lru_cache(maxsize=8)

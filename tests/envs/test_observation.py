@@ -64,10 +64,12 @@ def test_fill_history_repeats_first_known_position():
     positions[:, 1] = np.arange(8)[:, None]
     present[:, 1] = True
     present[3, 1] = False  # a gap repeats the last known position
+    positions[:, 2] = 1e6  # never present (parked far away): zeroed
     filled, mask = fill_history(positions, present)
     np.testing.assert_array_equal(filled[:6, 0], np.tile([1, 1], (6, 1)))
     np.testing.assert_array_equal(filled[6:, 0], [[2, 2], [3, 3]])
     assert filled[3, 1, 0] == 2.0
+    assert not filled[:, 2].any()
     np.testing.assert_array_equal(mask, [True, True, False])
 
 

@@ -74,3 +74,46 @@ def test_sb3_ppo_smoke():
     action, _ = model.predict(obs, deterministic=True)
     assert env.action_space.contains(action)
     env.close()
+
+
+def test_attention_extractor_ignores_empty_slots():
+    import torch
+
+    from crowdnav_geo.policies.extractors import CrowdAttentionExtractor
+
+    torch.manual_seed(0)
+    env = gym.make(
+        "CrowdGeo-v0", config={"num_humans": 3, "forecast": {"name": "constant_velocity"}}
+    )
+    obs, _ = env.reset(seed=0)
+    extractor = CrowdAttentionExtractor(env.observation_space, hidden=16)
+    batch = {k: torch.as_tensor(v)[None] for k, v in obs.items()}
+    features = extractor(batch)
+    assert features.shape == (1, 32)
+    noisy = {k: v.clone() for k, v in batch.items()}
+    noisy["humans"].view(1, 10, 6)[:, 3:] = 5.0  # garbage in the empty slots 3..9
+    torch.testing.assert_close(extractor(noisy), features)
+    env.close()
+
+
+def test_ppo_with_the_attention_extractor():
+    import torch
+    from stable_baselines3 import PPO
+
+    from crowdnav_geo.policies.extractors import CrowdAttentionExtractor
+
+    torch.set_num_threads(1)
+    env = gym.make("CrowdGeo-v0", config={"num_humans": 4, "forecast": {"name": "none"}})
+    kwargs = {"features_extractor_class": CrowdAttentionExtractor}
+    model = PPO(
+        "MultiInputPolicy",
+        env,
+        n_steps=64,
+        batch_size=32,
+        n_epochs=1,
+        seed=0,
+        device="cpu",
+        policy_kwargs=kwargs,
+    )
+    model.learn(total_timesteps=64)
+    env.close()

@@ -1,0 +1,17 @@
+from __future__ import annotations
+
+from crowdnav_geo.cli import main
+
+
+def test_demo_prints_the_table_and_writes_a_gif(tmp_path, capsys):
+    gif = tmp_path / "demo.gif"
+    assert main(["demo", "--episodes", "1", "--gif", str(gif)]) == 0
+    out = capsys.readouterr().out
+    assert "| predictive + gnn |" in out and "ADE [m]" in out
+    assert gif.read_bytes()[:6] == b"GIF89a"
+
+
+def test_demo_compares_forecasters_without_a_gif(capsys):
+    assert main(["demo", "--episodes", "1", "--no-gif", "--forecasters", "none,oracle"]) == 0
+    out = capsys.readouterr().out
+    assert "| predictive + none |" in out and "| predictive + oracle |" in out
