@@ -2,7 +2,7 @@
 
 Windows are stored once as tensors; a batch is a set of window indices, trimmed to its own widest
 window (pedestrians are left-aligned in every window). Bucketing by pedestrian count keeps that
-padding small; graphs are built per batch without autograd.
+padding small; graphs are built once per split, without autograd.
 """
 
 from __future__ import annotations
@@ -15,42 +15,77 @@ import torch
 from torch import Tensor
 
 from crowdnav_geo.data import WindowSet
-from crowdnav_geo.forecast.graphs import GraphConfig, build_graphs, step_displacements
+from crowdnav_geo.forecast.graphs import GraphConfig, build_graphs
 
 Batching = Literal["bucket", "random"]
 
 
 @dataclass(frozen=True)
 class WindowTensors:
-    """A split's windows as tensors.
+    """A split's windows as tensors, with every window's graphs built once.
+
+    Graphs depend only on distances and dot products, so they are invariant to the rotation
+    augmentation and can be cached. They are stored grouped by pedestrian count (no padding).
 
     Attributes:
         obs_positions: float32 [W, 8, P, 2] absolute observed positions [m].
-        pred_positions: float32 [W, 12, P, 2] absolute future positions [m].
+        obs_steps: float32 [W, 8, P, 2] observed per-step displacements [m] (step 0 is 0).
         pred_steps: float32 [W, 12, P, 2] future per-step displacements [m].
         mask: bool [W, P].
         num_peds: int64 [W].
+        graph: The graph configuration the cache was built with.
+        graphs_by_size: pedestrian count n -> [W_n, 8, n, n] normalised adjacency.
+        slot_in_size: int64 [W] row of each window in its size group.
     """
 
     obs_positions: Tensor
-    pred_positions: Tensor
+    obs_steps: Tensor
     pred_steps: Tensor
     mask: Tensor
     num_peds: np.ndarray
+    graph: GraphConfig
+    graphs_by_size: dict[int, Tensor]
+    slot_in_size: np.ndarray
 
     @classmethod
-    def from_windows(cls, windows: WindowSet) -> WindowTensors:
-        """Convert a window set."""
+    def from_windows(cls, windows: WindowSet, graph: GraphConfig) -> WindowTensors:
+        """Convert a window set and build its graphs."""
+        obs = torch.from_numpy(np.ascontiguousarray(windows.obs_positions))
+        mask = torch.from_numpy(windows.mask.copy())
+        num_peds = windows.num_peds
+        slot = np.zeros(len(num_peds), dtype=np.int64)
+        graphs: dict[int, Tensor] = {}
+        with torch.no_grad():
+            for size in np.unique(num_peds):
+                members = np.flatnonzero(num_peds == size)
+                slot[members] = np.arange(len(members))
+                n = int(size)
+                index = torch.from_numpy(members)
+                graphs[n] = build_graphs(obs[index, :, :n], mask[index, :n], graph)
         return cls(
-            obs_positions=torch.from_numpy(np.ascontiguousarray(windows.obs_positions)),
-            pred_positions=torch.from_numpy(np.ascontiguousarray(windows.pred_positions)),
+            obs_positions=obs,
+            obs_steps=torch.from_numpy(np.ascontiguousarray(windows.obs_displacements)),
             pred_steps=torch.from_numpy(np.ascontiguousarray(windows.pred_displacements)),
-            mask=torch.from_numpy(windows.mask.copy()),
-            num_peds=windows.num_peds,
+            mask=mask,
+            num_peds=num_peds,
+            graph=graph,
+            graphs_by_size=graphs,
+            slot_in_size=slot,
         )
 
     def __len__(self) -> int:
         return int(self.mask.shape[0])
+
+    def graphs_of(self, indices: np.ndarray, width: int) -> Tensor:
+        """[N, 8, width, width] cached graphs of windows ``indices``, zero-padded."""
+        out = torch.zeros((len(indices), self.obs_positions.shape[1], width, width))
+        sizes = self.num_peds[indices]
+        for size in np.unique(sizes):
+            rows = np.flatnonzero(sizes == size)
+            n = int(size)
+            cached = self.graphs_by_size[n][torch.from_numpy(self.slot_in_size[indices[rows]])]
+            out[torch.from_numpy(rows), :, :n, :n] = cached
+        return out
 
 
 @dataclass(frozen=True)
@@ -71,33 +106,31 @@ class Batch:
 
 
 def make_batch(
-    data: WindowTensors,
-    indices: np.ndarray,
-    graph: GraphConfig,
-    rotation: np.ndarray | None = None,
+    data: WindowTensors, indices: np.ndarray, rotation: np.ndarray | None = None
 ) -> Batch:
     """Assemble windows ``indices`` into a batch trimmed to its widest window.
 
     Args:
         data: The split's tensors.
         indices: int [N] window indices.
-        graph: Which graph to build.
         rotation: Optional angles [N] [rad] to rotate each window about the origin (augmentation).
     """
-    index = torch.from_numpy(np.asarray(indices, dtype=np.int64))
+    indices = np.asarray(indices, dtype=np.int64)
+    index = torch.from_numpy(indices)
     width = max(int(data.num_peds[indices].max()), 1) if len(indices) else 1
-    obs = data.obs_positions[index, :, :width]
+    steps = data.obs_steps[index, :, :width]
     target = data.pred_steps[index, :, :width]
-    mask = data.mask[index, :width]
     if rotation is not None:
         cos = torch.from_numpy(np.cos(rotation).astype(np.float32))[:, None, None]
         sin = torch.from_numpy(np.sin(rotation).astype(np.float32))[:, None, None]
-        obs = _rotate(obs, cos, sin)
+        steps = _rotate(steps, cos, sin)
         target = _rotate(target, cos, sin)
-    with torch.no_grad():
-        graphs = build_graphs(obs, mask, graph)
-        nodes = step_displacements(obs).permute(0, 3, 1, 2).contiguous()
-    return Batch(nodes=nodes, graphs=graphs, target=target, mask=mask)
+    return Batch(
+        nodes=steps.permute(0, 3, 1, 2).contiguous(),
+        graphs=data.graphs_of(indices, width),
+        target=target,
+        mask=data.mask[index, :width],
+    )
 
 
 def _rotate(xy: Tensor, cos: Tensor, sin: Tensor) -> Tensor:

@@ -79,14 +79,12 @@ class GNNForecaster(Forecaster):
         return forecaster
 
     def _predict_batch(self, history: np.ndarray, mask: np.ndarray) -> Forecast:
-        was_training = self.model.training
-        self.model.eval()
+        if self.model.training:  # checked, not reset every call: .eval() walks all modules
+            self.model.eval()
         with torch.inference_mode():
             mu, sigma, rho = predict_steps(
                 self.model, self.graph, torch.from_numpy(history), torch.from_numpy(mask)
             )
-        if was_training:
-            self.model.train()
         mu_np, sigma_np, rho_np = mu.numpy(), sigma.numpy(), rho.numpy()
         cross = rho_np * sigma_np[..., 0] * sigma_np[..., 1]
         step_cov = np.empty((*mu_np.shape, 2), dtype=np.float32)

@@ -21,6 +21,7 @@ Neighbourhoods and kernels are small classes in registries keyed by name
 from __future__ import annotations
 
 import difflib
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal, TypeVar
@@ -62,21 +63,29 @@ class GraphConfig:
             raise ConfigError(f"view_threshold must be > 0 m, got {self.view_threshold}")
 
 
-@dataclass(frozen=True)
 class SceneGeometry:
-    """Pairwise quantities a neighbourhood may use.
+    """Pairwise quantities a neighbourhood may use, computed on first access.
 
     Attributes:
         positions: [B, T, P, 2] absolute positions [m].
         steps: [B, T, P, 2] displacements p(t) - p(t-1) [m]; step 0 is 0.
-        distances: [B, T, P, P] ||p_i(t) - p_j(t)|| [m].
         config: The graph configuration (thresholds).
     """
 
-    positions: Tensor
-    steps: Tensor
-    distances: Tensor
-    config: GraphConfig
+    def __init__(self, positions: Tensor, steps: Tensor, config: GraphConfig) -> None:
+        self.positions = positions
+        self.steps = steps
+        self.config = config
+
+    @functools.cached_property
+    def distances(self) -> Tensor:
+        """[B, T, P, P] ||p_i(t) - p_j(t)|| [m]."""
+        return pairwise_distances(self.positions)
+
+    @functools.cached_property
+    def step_distances(self) -> Tensor:
+        """[B, T, P, P] ||dp_i(t) - dp_j(t)|| [m]."""
+        return pairwise_distances(self.steps)
 
     @property
     def previous_distances(self) -> Tensor:
@@ -86,7 +95,7 @@ class SceneGeometry:
     @property
     def walking_agreement(self) -> Tensor:
         """[B, T, P, P] dp_i . dp_j."""
-        return torch.einsum("btid,btjd->btij", self.steps, self.steps)
+        return self.steps @ self.steps.transpose(-1, -2)
 
 
 class Neighbourhood:
@@ -227,8 +236,8 @@ class FieldOfViewNeighbourhood(Neighbourhood):
     def edges(self, scene: SceneGeometry) -> Tensor | None:
         """J in front of i."""
         p, dp = scene.positions, scene.steps
-        # (p_j - p_i) . dp_i = p_j . dp_i - p_i . dp_i
-        ahead = torch.einsum("btjd,btid->btij", p, dp) - (p * dp).sum(-1)[..., :, None]
+        # (p_j - p_i) . dp_i = dp_i . p_j - dp_i . p_i
+        ahead = dp @ p.transpose(-1, -2) - (p * dp).sum(-1)[..., :, None]
         return ahead > 0
 
 
@@ -275,12 +284,11 @@ def kernel_matrix(positions: Tensor, mask: Tensor, config: GraphConfig) -> Tenso
     Returns:
         [B, T, P, P] edge weights; zero diagonal, zero rows/columns for padding.
     """
-    steps = step_displacements(positions)
-    distances = pairwise_distances(positions)
-    scene = SceneGeometry(positions, steps, distances, config)
-    points = steps if config.kernel_on == "displacements" else positions
-    kernel_distances = distances if points is positions else pairwise_distances(points)
-    weights = kernel_class(config.kernel)().weight(kernel_distances)
+    scene = SceneGeometry(positions, step_displacements(positions), config)
+    on_steps = config.kernel_on == "displacements"
+    weights = kernel_class(config.kernel)().weight(
+        scene.step_distances if on_steps else scene.distances
+    )
     edges = neighbourhood_class(config.graph)().edges(scene)
     num_peds = positions.shape[-2]
     allowed = (mask[:, :, None] & mask[:, None, :]) & ~torch.eye(

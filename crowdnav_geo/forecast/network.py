@@ -73,7 +73,8 @@ class GraphConv(nn.Module):
 
     def forward(self, x: Tensor, adjacency: Tensor) -> Tensor:
         """X [N, C_in, T, V], adjacency [N, T, V, V] -> [N, C_out, T, V]; out_i = sum_j A_ij x_j."""
-        return torch.einsum("nctj,ntij->ncti", self.conv(x), adjacency)
+        features = self.conv(x).permute(0, 2, 3, 1)  # [N, T, V, C]
+        return torch.matmul(adjacency, features).permute(0, 3, 1, 2)
 
 
 class STGCNBlock(nn.Module):

@@ -106,15 +106,13 @@ def learning_rate(config: TrainConfig, epoch: int) -> float:
     return config.lr * (config.lr_gamma if epoch >= config.lr_step_epochs else 1.0)
 
 
-def validation_loss(
-    model: SocialSTGCNN, data: WindowTensors, graph: GraphConfig, batch_size: int
-) -> float:
+def validation_loss(model: SocialSTGCNN, data: WindowTensors, batch_size: int) -> float:
     """Mean per-window NLL of ``data`` in eval mode."""
     model.eval()
     total, count = 0.0, 0
     with torch.inference_mode():
         for indices in batch_indices(data.num_peds, batch_size, None, "bucket"):
-            batch = make_batch(data, indices, graph)
+            batch = make_batch(data, indices)
             losses = window_nll(
                 model(batch.nodes, batch.graphs, batch.mask), batch.target, batch.mask
             )
@@ -135,7 +133,7 @@ def _train_epoch(
     losses = []
     for indices in batch_indices(data.num_peds, config.batch_size, rng, batching):
         rotation = rng.uniform(0.0, 2 * np.pi, len(indices)) if config.rotation_augment else None
-        batch = make_batch(data, indices, config.graph, rotation)
+        batch = make_batch(data, indices, rotation)
         loss = batch_nll(model(batch.nodes, batch.graphs, batch.mask), batch.target, batch.mask)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
@@ -151,6 +149,16 @@ def _save_state(path: Path, state: dict[str, Any]) -> None:
         torch.save(state, tmp)
 
 
+#: Config keys that may change between a run and its resumption.
+RESUME_MAY_CHANGE = ("epochs", "num_threads")
+
+
+def _resumable_part(config: Any) -> Any:
+    if not isinstance(config, dict):
+        return config
+    return {k: v for k, v in config.items() if k not in RESUME_MAY_CHANGE}
+
+
 def _load_state(path: Path, config: TrainConfig) -> dict[str, Any]:
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
@@ -158,10 +166,11 @@ def _load_state(path: Path, config: TrainConfig) -> dict[str, Any]:
         raise CheckpointError(
             f"{path}: cannot resume from this training state ({error})"
         ) from error
-    if state.get("config") != config_to_dict(config):
+    if _resumable_part(state.get("config")) != _resumable_part(config_to_dict(config)):
         raise CheckpointError(
-            f"{path}: the training state was written with a different config; remove the folder "
-            "or use the same config to resume"
+            f"{path}: the training state was written with a different config (only "
+            f"{', '.join(RESUME_MAY_CHANGE)} may change); remove the folder or use the same "
+            "config to resume"
         )
     return dict(state)
 
@@ -195,8 +204,8 @@ def train(
     rng = np.random.default_rng(config.seed)
     model = SocialSTGCNN(config.network, generator)
     optimizer = torch.optim.SGD(model.parameters(), lr=config.lr, momentum=config.momentum)
-    train_data = WindowTensors.from_windows(train_windows)
-    val_data = WindowTensors.from_windows(val_windows)
+    train_data = WindowTensors.from_windows(train_windows, config.graph)
+    val_data = WindowTensors.from_windows(val_windows, config.graph)
     history: list[dict[str, float]] = []
     best_val, best_epoch, start = float("inf"), -1, 0
     best_state = copy.deepcopy(model.state_dict())
@@ -227,7 +236,7 @@ def train(
         for group in optimizer.param_groups:
             group["lr"] = learning_rate(config, epoch)
         train_loss = _train_epoch(model, optimizer, train_data, config, rng)
-        val_loss = validation_loss(model, val_data, config.graph, config.batch_size)
+        val_loss = validation_loss(model, val_data, config.batch_size)
         if val_loss < best_val:
             best_val, best_epoch = val_loss, epoch
             best_state = copy.deepcopy(model.state_dict())

@@ -54,12 +54,11 @@ def perturbed_model() -> SocialSTGCNN:
 
 def test_padded_batch_of_128_equals_mean_of_per_window_losses_and_grads() -> None:
     windows = synthetic_windows(np.random.default_rng(0), 128)
-    data = WindowTensors.from_windows(windows)
-    graph = GraphConfig()
+    data = WindowTensors.from_windows(windows, GraphConfig())
     indices = np.arange(128)
 
     batched_model = perturbed_model()
-    batch = make_batch(data, indices, graph)
+    batch = make_batch(data, indices)
     assert batch.mask.shape[1] == windows.max_peds and not bool(batch.mask.all())
     loss = batch_nll(batched_model(batch.nodes, batch.graphs, batch.mask), batch.target, batch.mask)
     loss.backward()
@@ -67,7 +66,7 @@ def test_padded_batch_of_128_equals_mean_of_per_window_losses_and_grads() -> Non
     single_model = perturbed_model()
     total = torch.zeros(())
     for w in indices:
-        one = make_batch(data, np.array([w]), graph)  # trimmed to its own pedestrians
+        one = make_batch(data, np.array([w]))  # trimmed to its own pedestrians
         raw = single_model(one.nodes, one.graphs)
         total = total + reference_nll(raw, one.target[0])
     mean = total / len(indices)

@@ -1,0 +1,206 @@
+"""``crowdgeo forecast train|evaluate|table|plot``: the forecaster from the command line.
+
+Handlers import torch and the data only when they run, so ``crowdgeo --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+from pathlib import Path
+from typing import Any
+
+SPLIT_CHOICES = ("eth", "hotel", "univ", "zara1", "zara2")
+
+
+def add_parser(subparsers: Any) -> None:
+    """Attach the ``forecast`` command group."""
+    parser = subparsers.add_parser("forecast", help="train, evaluate and plot the GNN forecaster")
+    commands = parser.add_subparsers(dest="forecast_command", metavar="COMMAND", required=True)
+
+    train = commands.add_parser("train", help="train Social-STGCNN with a geometric graph")
+    train.add_argument(
+        "--scene",
+        default="eth",
+        choices=(*SPLIT_CHOICES, "all"),
+        help="held-out test scene, or 'all' (train/ + val/ of all recordings)",
+    )
+    train.add_argument("--graph", default="complete")
+    train.add_argument("--kernel", default="inverse")
+    train.add_argument(
+        "--kernel-on", default="displacements", choices=("displacements", "positions")
+    )
+    train.add_argument("--epochs", type=int, default=250)
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
+    train.add_argument("--batching", default="bucket", choices=("bucket", "random"))
+    train.add_argument("--rotate", action="store_true", help="random-rotation augmentation")
+    train.add_argument("--config", default=None, help="JSON dict of TrainConfig overrides")
+    train.add_argument("--out", required=True, help="run folder (weights.pt, card.json, last.pt)")
+    train.add_argument("--tensorboard", default=None, help="TensorBoard log folder")
+    train.add_argument("--no-evaluate", action="store_true", help="skip the test evaluation")
+    train.add_argument("--no-progress", action="store_true")
+    train.add_argument("--json", action="store_true", help="print the card as JSON")
+    train.set_defaults(func=_train)
+
+    evaluate = commands.add_parser("evaluate", help="best-of-N ADE/FDE on a test split")
+    evaluate.add_argument("--scene", default="eth", choices=SPLIT_CHOICES)
+    evaluate.add_argument("--part", default="test", choices=("train", "val", "test"))
+    source = evaluate.add_mutually_exclusive_group()
+    source.add_argument("--weights", default=None, help="weights.pt (ours) or a reference .pth")
+    source.add_argument(
+        "--forecaster", default=None, help="registry name (default gnn with the deploy weights)"
+    )
+    evaluate.add_argument("--samples", type=int, default=20)
+    evaluate.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    evaluate.add_argument("--json", action="store_true")
+    evaluate.set_defaults(func=_evaluate)
+
+    table = commands.add_parser("table", help="train + evaluate the paper's table (long)")
+    table.add_argument("--rows", nargs="+", default=None, help="row keys (default: all)")
+    table.add_argument("--splits", nargs="+", default=list(SPLIT_CHOICES), choices=SPLIT_CHOICES)
+    table.add_argument("--epochs", type=int, default=250)
+    table.add_argument("--threads", type=int, default=1)
+    table.add_argument("--models-dir", default="models")
+    table.add_argument("--out", default="docs/results/forecast_table.md")
+    table.add_argument("--retrain", action="store_true")
+    table.add_argument("--render-only", action="store_true", help="only rebuild the table")
+    table.add_argument("--json", action="store_true")
+    table.set_defaults(func=_table)
+
+    plot = commands.add_parser("plot", help="the paper's Figure 1 / Figure 3 as PNG")
+    plot.add_argument("--figure", type=int, choices=(1, 3), required=True)
+    plot.add_argument("--out", required=True, help="PNG path")
+    plot.add_argument("--scene", default="univ", choices=SPLIT_CHOICES)
+    plot.add_argument("--window", type=int, default=None, help="test window index")
+    plot.add_argument("--weights", default=None, help="weights for Figure 3 (default: deploy)")
+    plot.add_argument("--graph", default="fov", help="graph drawn in Figure 1")
+    plot.add_argument("--seed", type=int, default=0)
+    plot.set_defaults(func=_plot)
+
+
+def _command() -> str:
+    return shlex.join(["crowdgeo", *sys.argv[1:]])
+
+
+def _print(payload: Any, as_json: bool, text: str) -> None:
+    print(json.dumps(payload, indent=2, sort_keys=True) if as_json else text)
+
+
+def _metrics_text(metrics: dict[str, Any]) -> str:
+    nll = metrics["nll"]
+    return (
+        f"best-of-{metrics['num_samples']} ADE {metrics['ade']['mean']:.4f} "
+        f"+- {metrics['ade']['std']:.4f}  FDE {metrics['fde']['mean']:.4f} "
+        f"+- {metrics['fde']['std']:.4f}  | mean forecast ADE {metrics['ade_mean_forecast']:.4f} "
+        f"FDE {metrics['fde_mean_forecast']:.4f} | NLL {'-' if nll is None else f'{nll:.4f}'} "
+        f"| {metrics['pedestrian_windows']} pedestrian-windows"
+    )
+
+
+def _train(args: argparse.Namespace) -> int:
+    from crowdnav_geo.config import apply_overrides
+    from crowdnav_geo.forecast.cards import training_card, write_card
+    from crowdnav_geo.forecast.datasets import split_windows
+    from crowdnav_geo.forecast.evaluate import evaluate
+    from crowdnav_geo.forecast.gnn_forecaster import GNNForecaster
+    from crowdnav_geo.forecast.graphs import GraphConfig
+    from crowdnav_geo.forecast.train import TrainConfig, train
+
+    config = TrainConfig(
+        scene=args.scene,
+        epochs=args.epochs,
+        seed=args.seed,
+        num_threads=args.threads,
+        batching=args.batching,
+        rotation_augment=args.rotate,
+        graph=GraphConfig(graph=args.graph, kernel=args.kernel, kernel_on=args.kernel_on),
+    )
+    if args.config:
+        config = apply_overrides(config, json.loads(args.config), where="--config")
+    train_windows = split_windows(config.scene, "train")
+    val_windows = split_windows(config.scene, "val")
+    result = train(
+        config,
+        train_windows,
+        val_windows,
+        out_dir=args.out,
+        progress=not args.no_progress,
+        tensorboard_dir=args.tensorboard,
+    )
+    metrics = {}
+    if config.scene != "all" and not args.no_evaluate:
+        forecaster = GNNForecaster.from_model(result.model, config.graph)
+        metrics["test"] = evaluate(forecaster, split_windows(config.scene, "test"))
+    card = training_card(
+        config,
+        result,
+        f"{config.scene} train ({len(train_windows)} windows)",
+        f"{config.scene} val ({len(val_windows)} windows)",
+        _command(),
+        metrics,
+    )
+    write_card(args.out, card)
+    text = f"best val NLL {result.best_val_loss:.4f} at epoch {result.best_epoch}; "
+    text += f"{card['train_seconds']:.1f} s; weights in {Path(args.out) / 'weights.pt'}"
+    if "test" in metrics:
+        text += "\n" + _metrics_text(metrics["test"])
+    _print(card, args.json, text)
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    import torch
+
+    from crowdnav_geo.forecast.base import make_forecaster
+    from crowdnav_geo.forecast.datasets import split_windows
+    from crowdnav_geo.forecast.evaluate import evaluate
+
+    torch.set_num_threads(1)
+    if args.weights:
+        forecaster = make_forecaster("gnn", checkpoint=args.weights)
+    else:
+        forecaster = make_forecaster(args.forecaster or "gnn")
+    metrics = evaluate(forecaster, split_windows(args.scene, args.part), args.samples, args.seeds)
+    metrics.update({"scene": args.scene, "part": args.part})
+    _print(metrics, args.json, f"{args.scene} {args.part}: {_metrics_text(metrics)}")
+    return 0
+
+
+def _table(args: argparse.Namespace) -> int:
+    from crowdnav_geo.forecast.table import ROWS, render_table, row_by_key, run_table
+
+    rows = ROWS if args.rows is None else tuple(row_by_key(k) for k in args.rows)
+
+    def rerender(*_: Any) -> None:
+        render_table(args.models_dir, args.out)
+
+    if not args.render_only:
+        run_table(
+            args.models_dir,
+            rows,
+            args.splits,
+            epochs=args.epochs,
+            retrain=args.retrain,
+            on_done=rerender,
+            num_threads=args.threads,
+            command=_command(),
+        )
+    results = render_table(args.models_dir, args.out)
+    _print(results, args.json, Path(args.out).read_text())
+    return 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from crowdnav_geo.forecast.plots import plot_figure1, plot_figure3
+
+    if args.figure == 1:
+        path = plot_figure1(args.out, scene=args.scene, window=args.window, graph=args.graph)
+    else:
+        path = plot_figure3(
+            args.out, scene=args.scene, window=args.window, weights=args.weights, seed=args.seed
+        )
+    print(f"wrote {path}")
+    return 0
