@@ -32,8 +32,8 @@ class CrowdAttentionExtractor(BaseFeaturesExtractor):
 
     def __init__(self, observation_space: gym.spaces.Dict, hidden: int = 64) -> None:
         super().__init__(observation_space, features_dim=2 * hidden)
-        self.max_humans = int(observation_space["human_mask"].shape[0])
-        robot_dim = int(observation_space["robot"].shape[0])
+        self.max_humans = int(gym.spaces.utils.flatdim(observation_space["human_mask"]))
+        robot_dim = int(gym.spaces.utils.flatdim(observation_space["robot"]))
         human_dim = len(HUMAN_FEATURES) + PRED_FRAMES * len(FORECAST_FEATURES)
         self.robot_net = nn.Sequential(nn.Linear(robot_dim, hidden), nn.ReLU())
         self.human_net = nn.Sequential(
