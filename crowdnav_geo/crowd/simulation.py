@@ -73,9 +73,9 @@ def _xy(values: np.ndarray) -> np.ndarray:
     return np.column_stack([values.real, values.imag])
 
 
-def _complex(xy: np.ndarray) -> np.ndarray:
-    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
-    return np.asarray(xy[:, 0] + 1j * xy[:, 1])
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
 
 
 class CrowdSimulation:
@@ -156,8 +156,9 @@ class CrowdSimulation:
         self._behavior: HumanBehavior = behavior
         behavior.reset(self.scenario, layout, rng)
         self._robot_goals = np.asarray(layout.robot_goals, np.float64).reshape(-1, 2).copy()
-        self._human_radii = np.full(num_humans, cfg.human_radius)
-        self._robot_radii = np.full(self.num_robots, cfg.robot_radius)
+        self._human_radii = _read_only(np.full(num_humans, cfg.human_radius))
+        self._robot_radii = _read_only(np.full(self.num_robots, cfg.robot_radius))
+        self._robot_goals = _read_only(self._robot_goals)
         self._kinematic = np.zeros(num_humans, dtype=bool)
         self._apply_presence(behavior.present(0.0))
         self._sync_kinematic()
@@ -354,7 +355,7 @@ class CrowdSimulation:
         validate_layout(
             check, self.config.human_radius, self.config.robot_radius, where="robot goals"
         )
-        self._robot_goals = goals.copy()
+        self._robot_goals = _read_only(goals.copy())
         self._cache.clear()
 
     @property

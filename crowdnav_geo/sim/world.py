@@ -296,7 +296,13 @@ class World:
     # ------------------------------------------------------------------ callbacks
     def _on_begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
         shape_a, shape_b = arbiter.shapes
-        if shape_a.body.body_type != _DYNAMIC and shape_b.body.body_type != _DYNAMIC:
+        body_a, body_b = shape_a.body, shape_b.body
+        if (
+            body_a is not None
+            and body_b is not None
+            and body_a.body_type != _DYNAMIC
+            and body_b.body_type != _DYNAMIC
+        ):
             # Two replayed (kinematic) pedestrians may overlap in the recording: not a collision.
             arbiter.process_collision = False
             return
