@@ -200,6 +200,11 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
             self._load_forecaster()
 
     def _begin_episode(self) -> None:
+        if self.config.scenario.startswith("replay"):
+            # The number of replayed pedestrians changes between episodes; a fresh simulation
+            # (about 2 ms; recordings are cached) keeps no per-pedestrian state from the last one.
+            self._sim_key = None
+            self._build_sim()
         self.sim.reset(self.np_random, num_robots=1)
         self._steps = 0
         self._frame_step = 0

@@ -101,7 +101,9 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
             "num_robots": num_robots,
             **self.config.crowd,
         }
-        self.sim = CrowdSimulation(apply_overrides(CrowdConfig(), crowd, where="config.crowd"))
+        self._crowd_config = apply_overrides(CrowdConfig(), crowd, where="config.crowd")
+        self._make_sim = CrowdSimulation
+        self.sim = CrowdSimulation(self._crowd_config)
         name = self.config.forecast.name
         self._forecaster = None if name in ENV_FORECASTERS else library_forecaster(name)
         self._np_random, _ = seeding.np_random(None)
@@ -123,6 +125,8 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
         """Start an episode; ``seed`` seeds the world's generator."""
         if seed is not None:
             self._np_random, _ = seeding.np_random(seed)
+        if self.config.scenario.startswith("replay"):  # see CrowdGeoEnv._begin_episode
+            self.sim = self._make_sim(self._crowd_config)
         self.sim.reset(self._np_random, num_robots=self.num_robots)
         self.agents = list(self.possible_agents)
         robots = self.sim.robots
