@@ -7,13 +7,12 @@ CrowdNav-style table and writes ``docs/results/env_planner_forecasters.{md,json}
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 import gymnasium as gym
 
 import crowdnav_geo
-from crowdnav_geo.envs.metrics import metrics_table
+from crowdnav_geo.envs.metrics import json_ready, metrics_table
 from crowdnav_geo.io import atomic_write_json, atomic_write_text
 from crowdnav_geo.policies import GoalSeekingPlanner, PredictivePlanner, evaluate_planner
 
@@ -54,10 +53,7 @@ def main() -> None:
         f"{table}\n\nReproduce: `{command}`\n"
     )
     atomic_write_text(args.out.with_suffix(".md"), text)
-    plain = {
-        label: {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
-        for label, row in rows.items()
-    }  # strict JSON has no NaN
+    plain = {label: json_ready(row) for label, row in rows.items()}
     atomic_write_json(args.out.with_suffix(".json"), {"command": command, "rows": plain})
     print(f"wrote {args.out.with_suffix('.md')}")
 

@@ -222,3 +222,8 @@ def metrics_table(rows: Mapping[str, Mapping[str, float]]) -> str:
             cells.append("n/a" if not math.isfinite(value) else fmt.format(value))
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def json_ready(values: Mapping[str, Any]) -> dict[str, Any]:
+    """A copy of a flat metrics dict with NaN replaced by None (strict JSON has no NaN)."""
+    return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in values.items()}

@@ -19,7 +19,7 @@ import gymnasium as gym
 import numpy as np
 
 from crowdnav_geo._version import __version__
-from crowdnav_geo.envs.metrics import aggregate_episodes
+from crowdnav_geo.envs.metrics import aggregate_episodes, json_ready
 from crowdnav_geo.errors import CheckpointError
 from crowdnav_geo.io import atomic_path, atomic_write_json
 from crowdnav_geo.policies.evaluation import run_episode
@@ -91,7 +91,11 @@ def train_ppo(
         "train_seconds": train_seconds,
         "command": command,
         "versions": _versions(),
-        "eval": {"episodes": eval_episodes, "first_seed": seed + 10_000, "metrics": metrics},
+        "eval": {
+            "episodes": eval_episodes,
+            "first_seed": seed + 10_000,
+            "metrics": json_ready(metrics),
+        },
     }
     atomic_write_json(out / "card.json", card)
     env.close()
