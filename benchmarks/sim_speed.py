@@ -1,0 +1,226 @@
+"""Steps per second of a social-force circle-crossing crowd, side by side with PySocialForce.
+
+Both simulators get the same pedestrians (spawns, goals, initial velocities from our circle-crossing
+generator) and the same 0.4 s step; pedestrians stop at their goals in both. Runs alternate between
+the two simulators and the median per-step time is reported. A second part runs our simulator for
+``--memory-steps`` steps (default 100,000; ``--memory-steps 1000000`` is the long check) and reports
+the growth of the resident set size.
+
+    python benchmarks/sim_speed.py            # ~1-2 min; prints a markdown table, writes JSON
+    python benchmarks/sim_speed.py --memory-steps 1000000
+
+Needs the ``bench`` extra (``pip install 'crowdnav-geo[bench]'``) for PySocialForce.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import platform
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from crowdnav_geo.crowd import CrowdSimulation
+from crowdnav_geo.io import atomic_write_json
+
+SIZES = (5, 20, 100, 200)
+STEP_S = 0.4  # [s] control step of both simulators
+RUN_STEPS = 50  # steps per timed run (20 s: the crossing, the jam in the middle, the arrival)
+DEFAULT_JSON = Path(__file__).resolve().parents[1] / "docs" / "results" / "sim_speed.json"
+
+PSF_SCENE = """
+[scene]
+enable_group = false
+agent_radius = 0.35
+step_width = 0.4
+max_speed_multiplier = 1.3
+tau = 0.5
+resolution = 10
+"""
+
+
+def circle_size(num_humans: int) -> dict[str, float]:
+    """Circle radius and spawn noise with room for ``num_humans`` (CrowdNav's 4 m up to 20)."""
+    return {
+        "circle_radius": 4.0 * max(1.0, float(np.sqrt(num_humans / 20))),
+        "spawn_noise": 0.5 * max(1.0, num_humans / 40),
+    }
+
+
+def make_ours(num_humans: int, num_robots: int, backend: str) -> CrowdSimulation:
+    return CrowdSimulation(
+        {
+            "num_humans": num_humans,
+            "num_robots": num_robots,
+            "new_goal_on_arrival": False,
+            "layout": circle_size(num_humans),
+            "social_force": {"backend": backend},
+        }
+    )
+
+
+def initial_state(sim: CrowdSimulation) -> np.ndarray:
+    """PySocialForce state ``[N, 6]`` (x, y, vx, vy, gx, gy): walking at the desired speed."""
+    layout = sim.layout
+    direction = layout.human_goals - layout.human_starts
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    speeds = sim._behavior.preferred_speeds  # drawn by our reset from the same rng
+    return np.column_stack(
+        [layout.human_starts, direction * speeds[:, None], layout.human_goals]
+    ).astype(np.float64)
+
+
+def time_ours(sim: CrowdSimulation, seed: int, steps: int) -> float:
+    sim.reset(np.random.default_rng(seed))
+    command = np.zeros((sim.num_robots, 2))
+    start = time.perf_counter()
+    for _ in range(steps):
+        sim.step(command)
+    return (time.perf_counter() - start) / steps
+
+
+def time_psf(state: np.ndarray, config_file: str, steps: int) -> float:
+    import pysocialforce
+
+    simulator = pysocialforce.Simulator(
+        state.copy(), groups=None, obstacles=None, config_file=config_file
+    )
+    start = time.perf_counter()
+    for _ in range(steps):
+        simulator.step_once()
+    return (time.perf_counter() - start) / steps
+
+
+def speed_table(budget_s: float, backend: str) -> list[dict[str, float]]:
+    with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as handle:
+        handle.write(PSF_SCENE)
+        config_file = handle.name
+    rows = []
+    for num_humans in SIZES:
+        sim = make_ours(num_humans, 0, backend)
+        sim.reset(np.random.default_rng(0))
+        state = initial_state(sim)
+        time_ours(sim, 0, 5)  # warm-up (numba kernel, caches)
+        time_psf(state, config_file, 3)
+        ours, theirs = [], []
+        started = time.perf_counter()
+        while len(ours) < 3 or time.perf_counter() - started < budget_s:
+            ours.append(time_ours(sim, 0, RUN_STEPS))
+            theirs.append(time_psf(state, config_file, RUN_STEPS))
+            if len(ours) >= 25:
+                break
+        ours_s, theirs_s = statistics.median(ours), statistics.median(theirs)
+        robot = make_ours(num_humans, 1, backend)
+        with_robot = statistics.median(time_ours(robot, 0, RUN_STEPS) for _ in range(3))
+        rows.append(
+            {
+                "humans": num_humans,
+                "ours_steps_per_s": 1.0 / ours_s,
+                "pysocialforce_steps_per_s": 1.0 / theirs_s,
+                "ratio": theirs_s / ours_s,
+                "ours_us_per_step": ours_s * 1e6,
+                "ours_with_robot_us_per_step": with_robot * 1e6,
+                "runs": len(ours),
+            }
+        )
+        ratio = theirs_s / ours_s
+        print(
+            f"| {num_humans} | {1 / ours_s:,.0f} | {1 / theirs_s:,.0f} | {ratio:.1f}x |", flush=True
+        )
+    Path(config_file).unlink()
+    return rows
+
+
+def rss_mib() -> float:
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def memory_run(steps: int, backend: str) -> dict[str, float]:
+    """Resident set size while our 5-pedestrian circle crossing (1 robot) runs ``steps`` steps."""
+    sim = CrowdSimulation(
+        {"num_humans": 5, "new_goal_on_arrival": True, "social_force": {"backend": backend}}
+    )
+    sim.reset(np.random.default_rng(0))
+    command = np.array([[0.0, 0.0]])
+    for _ in range(1000):  # let caches and allocators settle first
+        sim.step(command)
+        sim.history.last(8)
+    start = rss_mib()
+    samples = [start]
+    chunk = max(steps // 10, 1)
+    began = time.perf_counter()
+    for k in range(steps):
+        sim.step(command)
+        sim.history.last(8)
+        if (k + 1) % chunk == 0:
+            samples.append(rss_mib())
+    elapsed = time.perf_counter() - began
+    return {
+        "steps": steps,
+        "rss_start_mib": start,
+        "rss_end_mib": samples[-1],
+        "rss_growth_mib": samples[-1] - start,
+        "rss_samples_mib": samples,
+        "steps_per_s": steps / elapsed,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--budget", type=float, default=6.0, help="seconds of timing per size")
+    parser.add_argument("--memory-steps", type=int, default=100_000)
+    parser.add_argument("--backend", default="auto", choices=["auto", "numpy", "numba"])
+    parser.add_argument("--json", type=Path, default=DEFAULT_JSON)
+    args = parser.parse_args()
+    logging.disable(logging.INFO)  # PySocialForce logs every construction
+
+    probe = make_ours(5, 0, args.backend)
+    probe.reset(np.random.default_rng(0))
+    backend = probe._behavior.crowd.model.backend
+    print(f"social-force backend: {backend}; step {STEP_S} s; {RUN_STEPS}-step runs, median\n")
+    print("| humans | ours (steps/s) | PySocialForce (steps/s) | ratio |")
+    print("|---:|---:|---:|---:|")
+    rows = speed_table(args.budget, args.backend)
+    memory = memory_run(args.memory_steps, args.backend)
+    print(
+        f"\nmemory: {memory['steps']:,} steps of 5 humans + 1 robot: RSS "
+        f"{memory['rss_start_mib']:.1f} -> {memory['rss_end_mib']:.1f} MiB "
+        f"(growth {memory['rss_growth_mib']:+.2f} MiB), {memory['steps_per_s']:,.0f} steps/s"
+    )
+    from importlib.metadata import version
+
+    import pysocialforce  # noqa: F401  (for the version below)
+
+    atomic_write_json(
+        args.json,
+        {
+            "benchmark": "benchmarks/sim_speed.py",
+            "command": "python benchmarks/sim_speed.py",
+            "backend": backend,
+            "step_s": STEP_S,
+            "run_steps": RUN_STEPS,
+            "sizes": rows,
+            "memory": memory,
+            "versions": {
+                "python": platform.python_version(),
+                "numpy": np.__version__,
+                "pymunk": version("pymunk"),
+                "pysocialforce": version("pysocialforce"),
+                "numba": version("numba") if backend == "numba" else None,
+            },
+            "machine": platform.platform(),
+        },
+    )
+    print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
