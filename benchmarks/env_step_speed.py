@@ -16,6 +16,7 @@ Run: ``python benchmarks/env_step_speed.py`` (about a minute). Prints a markdown
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import time
 from pathlib import Path
@@ -28,7 +29,7 @@ import torch
 import crowdnav_geo
 from crowdnav_geo.envs import CrowdGeoEnv
 from crowdnav_geo.envs.vector_env import BatchedForecastVectorEnv
-from crowdnav_geo.io import atomic_write_json
+from crowdnav_geo.io import atomic_write_json, atomic_write_text
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results" / "env_step_speed.json"
 
@@ -86,6 +87,7 @@ def main() -> None:
     parser.add_argument("--num-envs", type=int, default=16)
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args()
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     torch.set_num_threads(1)
     fc = {"name": args.forecaster}
     n = args.num_envs
@@ -101,15 +103,25 @@ def main() -> None:
         (f"BatchedForecastVectorEnv {n} x 20 humans, {args.forecaster}", 3000, batched, None),
         (f"gymnasium SyncVectorEnv {n} x 20 humans, {args.forecaster}", None, synced, None),
     ]
-    print("| Case | steps/s | target | met | reset [ms] |")
-    print("|---|---|---|---|---|")
+    lines = ["| Case | steps/s | target | met | reset [ms] |", "|---|---|---|---|---|"]
     rows = []
     for name, target, rate, reset_ms in cases:
         met = "n/a" if target is None else ("yes" if rate >= target else "NO")
         goal = "-" if target is None else f">= {target:,}"
         reset = "-" if reset_ms is None else f"{reset_ms:.2f}"
-        print(f"| {name} | {rate:,.0f} | {goal} | {met} | {reset} |")
+        lines.append(f"| {name} | {rate:,.0f} | {goal} | {met} | {reset} |")
         rows.append({"case": name, "steps_per_s": rate, "target": target, "reset_ms": reset_ms})
+    table = "\n".join(lines)
+    print(table)
+    atomic_write_text(
+        args.out.with_suffix(".md"),
+        "# CrowdGeo step speed\n\n"
+        f"`python benchmarks/env_step_speed.py --seconds {args.seconds}` on {platform.machine()}, "
+        f"{os.cpu_count()} CPUs, 1 torch thread, load average {load:.1f} at the start. "
+        "Random holonomic actions; single-env rows time `step()` only (resets are timed apart); "
+        "vector rows include their autoresets.\n\n"
+        f"{table}\n",
+    )
     atomic_write_json(
         args.out,
         {
@@ -124,7 +136,7 @@ def main() -> None:
             "results": rows,
         },
     )
-    print(f"wrote {args.out}")
+    print(f"wrote {args.out} and {args.out.with_suffix('.md')}")
 
 
 if __name__ == "__main__":

@@ -91,6 +91,8 @@ def fill_history(positions: np.ndarray, present: np.ndarray) -> tuple[np.ndarray
         mask: bool [H], pedestrians present at the current (last) frame.
     """
     frames, humans = present.shape
+    if present.all():  # the common case: nothing to fill
+        return positions.astype(np.float64, copy=False), present[-1].copy()
     frame_index = np.arange(frames)[:, None]
     last_seen = np.maximum.accumulate(np.where(present, frame_index, -1), axis=0)
     first_seen = np.argmax(present, axis=0)

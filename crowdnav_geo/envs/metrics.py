@@ -65,7 +65,7 @@ class EpisodeMetrics:
     def record_frame(self, positions: np.ndarray, present: np.ndarray) -> None:
         """Add the true positions [H, 2] m at a new forecaster frame; score due forecasts."""
         self._frame += 1
-        self._frames.append((np.array(positions, dtype=np.float64), np.array(present, bool)))
+        self._frames.append((np.asarray(positions, np.float64), np.asarray(present, bool)))
         while self._pending and self._pending[0][0] + PRED_FRAMES <= self._frame:
             _, forecast = self._pending.popleft()
             self._score(forecast)
