@@ -54,8 +54,11 @@ class ObservationConfig:
     max_humans: int = 10  # K nearest humans shown, nearest first, zero-padded
     range: float = 20.0  # [m] relative positions are clipped to [-range, range]
     max_speed: float = 5.0  # [m/s] velocities are clipped to [-max_speed, max_speed]
+    max_walls: int = 8  # crowd_walls only: nearest wall segments shown
 
     def __post_init__(self) -> None:
+        if self.max_walls < 1:
+            raise ConfigError(f"observation.max_walls must be >= 1, got {self.max_walls}")
         if self.max_humans < 1:
             raise ConfigError(f"observation.max_humans must be >= 1, got {self.max_humans}")
         if self.range <= 0.0 or self.max_speed <= 0.0:
@@ -171,8 +174,18 @@ class EnvConfig:
 #: Built-in presets (code, not files, so a wheel works without a checkout). Ids map to these.
 PRESETS: dict[str, dict[str, Any]] = {
     "circle_crossing": {"scenario": "circle_crossing", "num_humans": 10},
-    "corridor": {"scenario": "corridor", "num_humans": 10, "time_limit": 30.0},
-    "doorway": {"scenario": "doorway", "num_humans": 8, "time_limit": 30.0},
+    "corridor": {
+        "scenario": "corridor",
+        "num_humans": 10,
+        "time_limit": 30.0,
+        "observation": {"type": "crowd_walls"},
+    },
+    "doorway": {
+        "scenario": "doorway",
+        "num_humans": 8,
+        "time_limit": 30.0,
+        "observation": {"type": "crowd_walls"},
+    },
     "replay": {"scenario": "replay_zara1", "time_limit": 30.0},
 }
 

@@ -73,7 +73,8 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
     ``gymnasium.error.ResetNeeded``.
 
     ## Info
-    Every step: ``rewards`` (raw terms), ``is_success``, ``collision``, ``timeout``, ``time`` [s],
+    Every step: ``rewards`` (raw terms), ``is_success``, ``collision``, ``collision_kind``
+    ("robot-human", "robot-wall", both comma-joined, or ""), ``timeout``, ``time`` [s],
     ``goal_distance`` [m], ``min_clearance`` [m], and running ``path_length``, ``min_separation``,
     ``discomfort_steps``, ``forecast_ade``, ``forecast_fde``, ``forecasts_scored``. At the end,
     ``episode_metrics`` (see :class:`~crowdnav_geo.envs.metrics.EpisodeMetrics.summary`).
@@ -215,6 +216,7 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
         self._previous_state: CrowdState = self._state
         self._metrics = EpisodeMetrics(self.config.reward.discomfort_distance, self.config.dt)
         self._collision = False
+        self._collision_kind = ""
         self._success = False
         self._timeout = False
         self._needs_reset = False
@@ -235,6 +237,7 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
             human_velocities=humans.velocities,
             human_radii=humans.radii,
             human_present=humans.present,
+            wall_segments=sim.wall_segments,
         )
 
     def _advance(self, action: Any) -> None:
@@ -248,7 +251,9 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
         self._steps += 1
         self._previous_state = self._state_or_fail()
         self._state = self._snapshot()
-        self._collision = any(c.kind in ROBOT_COLLISIONS and c.a == 0 for c in collisions)
+        kinds = sorted({c.kind for c in collisions if c.kind in ROBOT_COLLISIONS and c.a == 0})
+        self._collision_kind = ",".join(kinds)
+        self._collision = bool(kinds)
         self._success = not self._collision and (
             self._state.goal_distance <= self.config.goal_tolerance
         )
@@ -336,6 +341,7 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
             "rewards": terms,
             "is_success": self._success,
             "collision": self._collision,
+            "collision_kind": self._collision_kind,
             "timeout": self._timeout,
             "time": float(self.sim.time),
             "goal_distance": state.goal_distance,

@@ -277,6 +277,7 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
             human_velocities=humans.velocities,
             human_radii=humans.radii,
             human_present=humans.present,
+            wall_segments=self.sim.wall_segments,
         )
 
     def _compute_forecast(self) -> HumanForecast:

@@ -197,3 +197,60 @@ def unflatten(observation: Observation) -> Observation:
         *lead, k, PRED_FRAMES, len(FORECAST_FEATURES)
     )
     return shaped
+
+
+#: Columns of ``walls``: the segment's end points relative to the robot [m].
+WALL_FEATURES = ("x0", "y0", "x1", "y1")
+
+
+@register_observation("crowd_walls")
+class CrowdWallsObservation(CrowdObservation):
+    """The ``crowd`` observation plus the nearest wall segments (corridor and doorway ids use it).
+
+    Extra keys:
+
+    - ``walls`` [L * 4] = [L, 4]: end points (x0, y0, x1, y1) of the L = ``observation.max_walls``
+      wall/obstacle segments nearest to the robot, nearest first, relative to the robot [m];
+      clipped to ``observation.range``; zero-padded.
+    - ``wall_mask`` [L]: 1 for a real segment in the slot.
+    """
+
+    def space(self) -> spaces.Dict:
+        """The ``crowd`` keys plus ``walls`` and ``wall_mask``."""
+        base = super().space()
+        r, walls = self.config.observation.range, self.config.observation.max_walls
+        return spaces.Dict(
+            {
+                **base.spaces,
+                "walls": spaces.Box(-r, r, (walls * 4,), np.float32),
+                "wall_mask": spaces.Box(0.0, 1.0, (walls,), np.float32),
+            }
+        )
+
+    def observe(self, state: CrowdState, forecast: HumanForecast) -> Observation:
+        """Adds the nearest segments, found with one vectorised point-segment distance."""
+        observation = super().observe(state, forecast)
+        limit, r = self.config.observation.max_walls, self.config.observation.range
+        walls = np.zeros((limit, 4), dtype=np.float32)
+        mask = np.zeros(limit, dtype=np.float32)
+        segments = state.wall_segments
+        if segments.shape[0]:
+            distance = point_segment_distance(state.robot_position, segments)
+            order = np.argsort(distance, kind="stable")[:limit]
+            relative = segments[order] - state.robot_position  # [n, 2, 2]
+            walls[: order.shape[0]] = np.clip(relative.reshape(-1, 4), -r, r)
+            mask[: order.shape[0]] = 1.0
+        observation["walls"] = walls.reshape(-1)
+        observation["wall_mask"] = mask
+        return observation
+
+
+def point_segment_distance(points: np.ndarray, segments: np.ndarray) -> np.ndarray:
+    """Distance [..., S] m from points [..., 2] to segments [S, 2, 2] (centre lines)."""
+    start, end = segments[:, 0], segments[:, 1]  # [S, 2]
+    direction = end - start
+    length2 = np.maximum(np.einsum("si,si->s", direction, direction), 1e-12)
+    offset = np.asarray(points)[..., None, :] - start  # [..., S, 2]
+    along = np.clip(np.einsum("...si,si->...s", offset, direction) / length2, 0.0, 1.0)
+    closest = start + along[..., None] * direction
+    return np.linalg.norm(np.asarray(points)[..., None, :] - closest, axis=-1)

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+_NO_WALLS = np.zeros((0, 2, 2))
+
 
 @dataclass
 class CrowdState:
@@ -27,6 +29,7 @@ class CrowdState:
         human_clearance: [H] m, surface-to-surface distance (inf for absent humans).
         goal_distance: robot centre to goal [m].
         min_clearance: smallest clearance to a present human [m] (inf with nobody).
+        wall_segments: [S, 2, 2] m, every wall and obstacle edge (world frame).
     """
 
     robot_position: np.ndarray
@@ -43,6 +46,7 @@ class CrowdState:
     human_clearance: np.ndarray
     goal_distance: float
     min_clearance: float
+    wall_segments: np.ndarray
 
     @classmethod
     def build(
@@ -57,6 +61,7 @@ class CrowdState:
         human_velocities: np.ndarray,
         human_radii: np.ndarray,
         human_present: np.ndarray,
+        wall_segments: np.ndarray | None = None,
     ) -> CrowdState:
         """Snapshot of the given arrays, with offsets and clearances computed once.
 
@@ -87,6 +92,7 @@ class CrowdState:
             human_clearance=clearance,
             goal_distance=math.hypot(gx, gy),
             min_clearance=float(clearance.min()) if clearance.shape[0] else math.inf,
+            wall_segments=_NO_WALLS if wall_segments is None else wall_segments,
         )
 
     @property

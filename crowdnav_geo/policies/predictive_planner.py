@@ -10,6 +10,7 @@ mean positions of the K nearest humans, and picks the cheapest:
 where ``clearance_j`` is the gap between the robot's disc at frame j (0.4 s apart) and the human's
 disc at its predicted mean, and ``margin_j = comfort_distance + uncertainty_scale * sigma_j`` widens
 with the forecast's uncertainty. Humans without a forecast are extrapolated at constant velocity.
+With a ``crowd_walls`` observation, paths are also checked every 0.1 s against the wall segments.
 This is a simple model-predictive baseline (like CrowdNav's "ORCA/CADRL with prediction" ablations),
 not a learned policy.
 """
@@ -23,7 +24,9 @@ from typing import Any
 import numpy as np
 
 from crowdnav_geo.envs.config import FORECAST_FRAME_PERIOD_S, PRED_FRAMES
-from crowdnav_geo.envs.observation import unflatten
+from crowdnav_geo.envs.observation import point_segment_distance, unflatten
+
+WALL_THICKNESS_M = 0.05  # [m] radius of the simulation's wall segments
 
 
 @dataclass
@@ -63,6 +66,8 @@ class PredictivePlanner:
         times = np.arange(1, c.horizon_frames + 1) * FORECAST_FRAME_PERIOD_S
         self._times = times  # [J] s
         self._weights = c.discount ** np.arange(c.horizon_frames)  # [J]
+        self._fine_times = np.arange(1, 4 * c.horizon_frames + 1) * FORECAST_FRAME_PERIOD_S / 4
+        self._fine_weights = c.discount ** (np.arange(4 * c.horizon_frames) // 4)
 
     def candidates(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """Candidate actions [C, 2] in the unit disc (the fan plus straight-to-goal moves)."""
@@ -85,6 +90,8 @@ class PredictivePlanner:
         velocity = actions * speed  # [C, 2] m/s
         path = velocity[:, None, :] * self._times[None, :, None]  # [C, J, 2] relative to now
         cost = np.linalg.norm(goal - path, axis=-1).mean(axis=1)  # mean distance to the goal
+        if "walls" in observation:
+            cost += self._wall_costs(observation, velocity, float(radius))
         observation = unflatten(observation)
         humans = observation["humans"].astype(np.float64)
         present = observation["human_mask"] > 0.5
@@ -106,6 +113,25 @@ class PredictivePlanner:
         cost += c.collision_weight * (hit * self._weights).sum(axis=1)
         cost += c.comfort_weight * (intrusion * self._weights).sum(axis=1)
         return cost
+
+    def _wall_costs(
+        self, observation: dict[str, np.ndarray], velocity: np.ndarray, radius: float
+    ) -> np.ndarray:
+        """Collision and comfort cost [C] against the observed wall segments, every 0.1 s."""
+        c = self.config
+        present = observation["wall_mask"] > 0.5
+        if not present.any():
+            return np.zeros(velocity.shape[0])
+        segments = observation["walls"].reshape(-1, 2, 2)[present].astype(np.float64)
+        path = velocity[:, None, :] * self._fine_times[None, :, None]  # [C, 4J, 2]
+        clearance = point_segment_distance(path, segments).min(axis=-1) - radius
+        clearance -= WALL_THICKNESS_M
+        hit = (clearance < 0.0).astype(np.float64)
+        close = np.clip(c.comfort_distance - clearance, 0.0, None)
+        weights = self._fine_weights
+        return c.collision_weight * (hit * weights).max(axis=1) + c.comfort_weight * (
+            close * weights
+        ).mean(axis=1)
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """The cheapest candidate action, ``float32 [2]`` in the unit disc."""

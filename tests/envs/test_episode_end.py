@@ -65,6 +65,7 @@ def test_pedestrian_on_the_path_is_hit_at_the_known_step():
     step, reward, terminated, truncated, info = drive(env, [1.0, 0.0])
     assert (step, terminated, truncated) == (4, True, False)
     assert info["collision"] and not info["is_success"]
+    assert info["collision_kind"] == "robot-human"
     assert info["rewards"]["collision"] == -1.0
     assert info["episode_metrics"]["collision"]
     assert reward < -10.0
@@ -86,7 +87,7 @@ def test_wall_contact_is_a_collision():
     env = scene_env([], walls=[[[1.0, -2.0], [1.0, 2.0]]])
     step, _, terminated, _, info = drive(env, [1.0, 0.0])
     assert (step, terminated) == (2, True)
-    assert info["collision"]
+    assert info["collision"] and info["collision_kind"] == "robot-wall"
     env.close()
 
 

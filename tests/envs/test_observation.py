@@ -115,3 +115,37 @@ def test_flatten_wrapper():
     inner = env.unwrapped._observe()
     np.testing.assert_array_equal(obs[env.slices["humans"]], inner["humans"])
     env.close()
+
+
+def test_wall_segments_nearest_first():
+    from crowdnav_geo.envs.observation import CrowdWallsObservation
+
+    cfg = make_env_config("corridor", {"observation": {"max_walls": 2}})
+    obs_type = CrowdWallsObservation(cfg)
+    walls = np.array([[[0, 5], [10, 5]], [[0, -2], [10, -2]], [[-9, -9], [-9, 9]]], float)
+    state = make_state([[2, 1]])
+    state.wall_segments = walls
+    obs = obs_type.observe(state, HumanForecast.empty(1))
+    assert obs_type.space().contains(obs)
+    # robot at (1, 1): the y = -2 wall is 3 m away, the y = 5 wall 4 m, the x = -9 wall 10 m
+    np.testing.assert_allclose(obs["walls"].reshape(2, 4), [[-1, -3, 9, -3], [-1, 4, 9, 4]])
+    np.testing.assert_array_equal(obs["wall_mask"], [1, 1])
+
+
+def test_corridor_observes_walls_and_the_planner_avoids_them():
+    from crowdnav_geo.policies import PredictivePlanner
+
+    env = gym.make("CrowdGeo-Corridor-v0", config={"num_humans": 0, **FAST})
+    obs, _ = env.reset(seed=0)
+    assert obs["wall_mask"].sum() >= 2
+    planner = PredictivePlanner()
+    kinds = set()
+    for seed in range(3):
+        obs, _ = env.reset(seed=seed)
+        while True:
+            obs, _, terminated, truncated, info = env.step(planner.act(obs))
+            if terminated or truncated:
+                kinds.add(info["collision_kind"])
+                break
+    assert "robot-wall" not in kinds
+    env.close()

@@ -33,10 +33,12 @@ def test_rgb_array_frames_show_the_scene(tmp_path):
 
 def test_importing_the_env_does_not_import_pygame():
     code = (
-        "import sys, gymnasium as gym, crowdnav_geo\n"
-        "env = gym.make('CrowdGeo-v0', config={'forecast': {'name': 'none'}})\n"
+        "import sys, gymnasium as gym, crowdnav_geo, crowdnav_geo.policies\n"
+        "env = gym.make('CrowdGeo-v0', config={'forecast': {'name': 'constant_velocity'}})\n"
         "env.reset(seed=0)\n"
-        "assert 'pygame' not in sys.modules, 'pygame imported before render()'\n"
+        "env.step(env.action_space.sample())\n"
+        "heavy = [m for m in ('pygame', 'torch', 'stable_baselines3') if m in sys.modules]\n"
+        "assert not heavy, f'imported without need: {heavy}'\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
     assert out.returncode == 0, out.stderr
@@ -50,3 +52,11 @@ def test_ellipse_outline_follows_the_covariance():
     tilted = ellipse_outline(np.zeros(2), np.array([1.0, 1.0]), 0.9)
     major = tilted[np.argmax(np.linalg.norm(tilted, axis=1))]
     assert major[0] * major[1] > 0  # positive correlation tilts the ellipse along x = y
+
+
+def test_human_mode_draws_to_a_window():
+    env = gym.make("CrowdGeo-v0", render_mode="human", config={"forecast": {"name": "none"}})
+    env.reset(seed=0)
+    env.step(np.zeros(2, np.float32))  # human mode renders on every step
+    assert env.render() is None
+    env.close()
