@@ -33,7 +33,11 @@ class SocialForceConfig:
     max_speed_factor: float = 1.3  # v_max = 1.3 v0 (HM95)
     pedestrian_strength: float = 2.1  # [m^2/s^2] V0 of the pedestrian potential (HM95)
     pedestrian_range: float = 0.3  # [m] sigma of the pedestrian potential (HM95)
-    step_time: float = 2.0  # [s] Delta t of the other's step in the elliptical potential (HM95)
+    # [s] Delta t of the other's step in the elliptical potential. HM95 suggest ~2 s; we use the
+    # 0.4 s of the reference implementations (Kreiss's socialforce, PySocialForce): with 2 s people
+    # dodge the 2.6 m "path ahead" of everyone, and docs/results/crowd_realism.md measured more
+    # contacts and more turning with it.
+    step_time: float = 0.4
     wall_strength: float = 10.0  # [m^2/s^2] U0 of the wall potential (HM95)
     wall_range: float = 0.2  # [m] R of the wall potential (HM95)
     field_of_view: float = 200.0  # [deg] 2 phi, the angle of full sensitivity (HM95)
@@ -89,7 +93,7 @@ class LayoutConfig:
     corridor_width: float = 4.0  # [m]
     room_length: float = 12.0  # [m] doorway: two rooms side by side, this long in total
     room_width: float = 8.0  # [m]
-    door_width: float = 1.2  # [m] gap in the wall between the rooms
+    door_width: float = 1.6  # [m] gap between the rooms: two 0.6 m wide people can pass
     spawn_noise: float = 0.5  # [m] half-width of the uniform noise on circle-crossing spawns
 
     def __post_init__(self) -> None:
@@ -131,8 +135,8 @@ class CrowdConfig:
     num_humans: int = 5  # pedestrians (replay scenarios take theirs from the recording)
     num_robots: int = 1  # robots (reset(num_robots=...) overrides it)
     dt: float = 0.4  # [s] control step (the forecaster's frame period by default)
-    physics_substeps: int = 2  # pymunk sub-steps per control step (0.2 s each by default)
-    force_updates: int = 2  # behaviour (social-force) evaluations per control step
+    physics_substeps: int = 4  # pymunk sub-steps per control step (0.1 s each by default)
+    force_updates: int = 2  # behaviour (social-force) evaluations per control step (0.2 s)
     frame_period: float = 0.4  # [s] period of the history frames handed to the forecaster
     history_frames: int = 20  # frames kept in the history ring buffer
     human_radius: float = 0.3  # [m]

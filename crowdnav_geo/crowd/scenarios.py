@@ -338,7 +338,8 @@ class DoorwayScenario(Scenario):
     ``layout.room_width``), closed by walls, with a dividing wall at ``x = 0`` that has a gap of
     ``layout.door_width`` centred on ``y = 0``. Two of every three humans go left to right, the
     third right to left; robots go left to right. A pedestrian still in the wrong room steers at a
-    point 0.6 m past the door (at its own height, clipped to the gap) and then at its goal.
+    point 0.6 m past the door, in the right-hand half of the door for its direction (opposite
+    streams would otherwise meet head-on and deadlock), and then at its goal.
     """
 
     name = "doorway"
@@ -406,8 +407,9 @@ class DoorwayScenario(Scenario):
 
     def steering_targets(self, positions: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """Aim through the door while still in the wrong room."""
-        lay = self.config.layout
-        half_gap = max(lay.door_width / 2 - self.config.human_radius, 0.0)
+        heading = np.sign(goals.real)  # +1: walking to the right room
         wrong_room = positions.real * goals.real < 0
-        through = np.sign(goals.real) * 0.6 + 1j * np.clip(positions.imag, -half_gap, half_gap)
-        return np.where(wrong_room, through, goals)
+        # Keep right: walkers towards +x use the door's lower half, towards -x its upper half, so
+        # that two opposite streams do not meet head-on in the doorway and deadlock.
+        lane = -heading * self.config.layout.door_width / 4
+        return np.where(wrong_room, heading * 0.6 + 1j * lane, goals)

@@ -1,14 +1,14 @@
 """The :class:`CrowdSimulation` facade: one object that the environments step.
 
 One control step (``config.dt``, 0.4 s by default) is split into ``config.physics_substeps`` pymunk
-sub-steps (2 by default, so a fixed 0.2 s physics step). 0.2 s is the longest step at which two
-bodies of 0.3 m radius closing at 3 m/s (a robot at 1 m/s meeting a pedestrian at 2 m/s) cannot
-pass through each other between steps (0.6 m gap), and it keeps one control step with 5 humans in
-the tens of microseconds. The pedestrians' behaviour is evaluated ``config.force_updates`` times
-per control step (2 by default: every sub-step); its force is held and re-applied on each sub-step
-in between, because pymunk clears forces after each ``space.step``. Robots are dynamic bodies whose
-velocity is set to the command on every sub-step; pymunk resolves every contact and reports it as a
-:class:`Collision`.
+sub-steps (4 by default: a fixed 0.1 s physics step). pymunk detects contacts only at the end of a
+step, so two bodies of 0.3 m radius can pass through each other when they close by a diameter
+(0.6 m) within one step; at 0.1 s that takes a closing speed of 6 m/s, twice that of a robot at
+1 m/s meeting a pedestrian at 2 m/s (at 0.2 s such pairs measurably overlapped). The pedestrians'
+behaviour is evaluated ``config.force_updates`` times per control step (2 by default: every 0.2 s);
+its force is held and re-applied on every sub-step in between, because pymunk clears forces after
+each ``space.step``. Robots are dynamic bodies whose velocity is set to the command on every
+sub-step; pymunk resolves every contact and reports it as a :class:`Collision`.
 """
 
 from __future__ import annotations
@@ -273,11 +273,11 @@ class CrowdSimulation:
                     humans = velocities[r:]
                     humans[kinematic] = (ahead[kinematic] - self._positions[r:][kinematic]) / h
                 previous = self._positions
-                world.substep(velocities, forces)
-                self._positions, self._velocities = world.read_state_complex()
+                self._positions, self._velocities = world.advance(velocities, forces)
                 if behavior.changes_presence:
                     self._update_presence()
-                self._record_frames(previous, world.time - h, world.time)
+                if self._next_frame <= world.time + _TIME_EPS_S:
+                    self._record_frames(previous, world.time - h, world.time)
         if not math.isfinite(abs(self._positions.sum()) + abs(self._velocities.sum())):
             self._raise_non_finite()
         self._cache.clear()

@@ -283,6 +283,11 @@ class World:
         self._substeps += 1
         self.time = self._substeps * self.physics_dt
 
+    def advance(self, velocities: np.ndarray, forces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`substep` followed by :meth:`read_state_complex` (one call per sub-step)."""
+        self.substep(velocities, forces)
+        return self.read_state_complex()
+
     @property
     def masses(self) -> np.ndarray:
         """``[rows]`` kg."""

@@ -91,7 +91,7 @@ def test_reactive_replay_avoids_the_robot_and_rejoins(data_root):
 
 def test_replay_missing_recording(tmp_path):
     sim = CrowdSimulation({"scenario": "replay_eth", "replay": {"data_root": str(tmp_path)}})
-    with pytest.raises(DatasetNotFoundError, match="biwi_eth.txt not found"):
+    with pytest.raises(DatasetNotFoundError, match=r"biwi_eth\.txt not found"):
         sim.reset(np.random.default_rng(0))
 
 

@@ -168,7 +168,7 @@ def test_doorway_pedestrians_pass_the_door():
     for _ in range(100):
         sim.step(np.zeros((1, 2)))
     crossed = np.sign(sim.humans.positions[:, 0]) != start_side
-    assert crossed.sum() >= 2
+    assert crossed.sum() >= 5
     assert np.abs(sim.humans.positions).max() < 6.5  # nobody left the rooms
 
 
