@@ -143,6 +143,9 @@ class EnvConfig:
     forecast: ForecastConfig = field(default_factory=ForecastConfig)
     crowd: dict[str, Any] = field(default_factory=dict)
     trail_frames: int = 8  # rendering only: past positions drawn per pedestrian
+    # [s] the crowd walks this long, the robot standing still, before the episode starts, so the
+    # forecasters get real history (3.2 s = all 8 frames); 0 = CrowdNav's cold start
+    warmup_time: float = 0.0
 
     def __post_init__(self) -> None:
         if self.num_humans < 0:
@@ -151,6 +154,14 @@ class EnvConfig:
             raise ConfigError(f"dt must be > 0 s, got {self.dt}")
         if self.time_limit <= 0.0:
             raise ConfigError(f"time_limit must be > 0 s, got {self.time_limit}")
+        if (
+            self.warmup_time < 0.0
+            or abs(self.warmup_time / self.dt - round(self.warmup_time / self.dt)) > 1e-6
+        ):
+            raise ConfigError(
+                f"warmup_time must be >= 0 s and a multiple of dt = {self.dt} s, "
+                f"got {self.warmup_time}"
+            )
         if self.goal_tolerance <= 0.0:
             raise ConfigError(f"goal_tolerance must be > 0 m, got {self.goal_tolerance}")
         ratio = FORECAST_FRAME_PERIOD_S / self.dt

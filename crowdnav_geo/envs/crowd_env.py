@@ -207,6 +207,10 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
             self._sim_key = None
             self._build_sim()
         self.sim.reset(self.np_random, num_robots=1)
+        self._start_time = 0.0
+        for _ in range(round(self.config.warmup_time / self.config.dt)):
+            self.sim.step(np.zeros((1, 2)))  # the crowd walks, the robot waits; contacts ignored
+        self._start_time = float(self.sim.time)
         self._steps = 0
         self._frame_step = 0
         robot = self.sim.robots
@@ -326,7 +330,7 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
         if terminated or truncated:
             self._needs_reset = True
             outcome = "collision" if self._collision else "success" if self._success else "timeout"
-            info["episode_metrics"] = self._metrics.summary(outcome, float(self.sim.time))
+            info["episode_metrics"] = self._metrics.summary(outcome, self.episode_time)
         if self.render_mode == "human":
             self.render()
         return self._observe(), reward, terminated, truncated, info
@@ -343,7 +347,7 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
             "collision": self._collision,
             "collision_kind": self._collision_kind,
             "timeout": self._timeout,
-            "time": float(self.sim.time),
+            "time": self.episode_time,
             "goal_distance": state.goal_distance,
             "min_clearance": state.min_clearance,
             **self._metrics.step_info(),
@@ -352,13 +356,18 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
     def _reset_info(self) -> dict[str, Any]:
         state = self._state_or_fail()
         return {
-            "time": float(self.sim.time),
+            "time": self.episode_time,
             "goal_distance": state.goal_distance,
             "min_clearance": state.min_clearance,
             "config": config_to_dict(self.config),
         }
 
     # ------------------------------------------------------------------ views
+    @property
+    def episode_time(self) -> float:
+        """Time since the episode started [s] (after any ``warmup_time``)."""
+        return float(self.sim.time) - self._start_time
+
     @property
     def forecast(self) -> HumanForecast | None:
         """The latest forecast of every human slot (absolute positions)."""
@@ -390,7 +399,7 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
             "forecast_sigma": None if forecast is None else forecast.sigma,
             "forecast_rho": None if forecast is None else forecast.rho,
             "forecast_mask": None if forecast is None else forecast.mask,
-            "time": float(self.sim.time),
+            "time": self.episode_time,
             "collision": self._collision,
             "success": self._success,
         }

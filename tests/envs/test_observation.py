@@ -149,3 +149,14 @@ def test_corridor_observes_walls_and_the_planner_avoids_them():
                 break
     assert "robot-wall" not in kinds
     env.close()
+
+
+def test_warmup_fills_the_forecaster_history():
+    env = gym.make("CrowdGeo-v0", config={**FAST, "num_humans": 4, "warmup_time": 3.2})
+    _, info = env.reset(seed=0)
+    assert info["time"] == 0.0
+    _, present = env.unwrapped.sim.history.last(8)
+    assert present.all()
+    _, _, _, _, info = env.step(np.zeros(2, np.float32))
+    assert info["time"] == pytest.approx(0.4)
+    env.close()
