@@ -8,7 +8,6 @@ Every forecaster takes ``history`` [B, 8, N, 2] (or [8, N, 2]) absolute position
 
 from __future__ import annotations
 
-import difflib
 import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -16,7 +15,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from crowdnav_geo.errors import ConfigError
+from crowdnav_geo.forecast.registry import lookup, registering
 
 OBS_FRAMES = 8  # observed frames (3.2 s)
 PRED_FRAMES = 12  # forecast frames (4.8 s)
@@ -233,13 +232,7 @@ _REGISTRY: dict[str, str | type[Forecaster]] = {
 
 def register_forecaster(name: str) -> Callable[[F], F]:
     """Class decorator adding a :class:`Forecaster` subclass to the registry under ``name``."""
-
-    def decorator(cls: F) -> F:
-        cls.name = name
-        _REGISTRY[name] = cls
-        return cls
-
-    return decorator
+    return registering(_REGISTRY, name)
 
 
 def available_forecasters() -> tuple[str, ...]:
@@ -249,13 +242,7 @@ def available_forecasters() -> tuple[str, ...]:
 
 def forecaster_class(name: str) -> type[Forecaster]:
     """The class registered under ``name`` (imports its module on first use)."""
-    if name not in _REGISTRY:
-        close = difflib.get_close_matches(name, list(_REGISTRY), n=1)
-        hint = f" Did you mean {close[0]!r}?" if close else ""
-        raise ConfigError(
-            f"unknown forecaster {name!r}.{hint} Valid: {', '.join(available_forecasters())}"
-        )
-    entry = _REGISTRY[name]
+    entry = lookup("forecaster", name, _REGISTRY)
     if isinstance(entry, str):
         module_name, class_name = entry.split(":")
         entry = getattr(importlib.import_module(module_name), class_name)

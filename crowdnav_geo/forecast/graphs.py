@@ -20,7 +20,6 @@ Neighbourhoods and kernels are small classes in registries keyed by name
 
 from __future__ import annotations
 
-import difflib
 import functools
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -30,6 +29,7 @@ import torch
 from torch import Tensor
 
 from crowdnav_geo.errors import ConfigError
+from crowdnav_geo.forecast.registry import lookup, registering
 
 KernelOn = Literal["displacements", "positions"]
 
@@ -126,42 +126,22 @@ _KERNELS: dict[str, type[Kernel]] = {}
 
 def register_neighbourhood(name: str) -> Callable[[N], N]:
     """Class decorator registering a :class:`Neighbourhood` under ``name``."""
-
-    def decorator(cls: N) -> N:
-        cls.name = name
-        _NEIGHBOURHOODS[name] = cls
-        return cls
-
-    return decorator
+    return registering(_NEIGHBOURHOODS, name)
 
 
 def register_kernel(name: str) -> Callable[[K], K]:
     """Class decorator registering a :class:`Kernel` under ``name``."""
-
-    def decorator(cls: K) -> K:
-        cls.name = name
-        _KERNELS[name] = cls
-        return cls
-
-    return decorator
-
-
-def _lookup(kind: str, name: str, registry: dict[str, type]) -> type:
-    if name not in registry:
-        close = difflib.get_close_matches(name, list(registry), n=1)
-        hint = f" Did you mean {close[0]!r}?" if close else ""
-        raise ConfigError(f"unknown {kind} {name!r}.{hint} Valid: {', '.join(sorted(registry))}")
-    return registry[name]
+    return registering(_KERNELS, name)
 
 
 def neighbourhood_class(name: str) -> type[Neighbourhood]:
     """The neighbourhood registered under ``name``."""
-    return _lookup("graph", name, _NEIGHBOURHOODS)
+    return lookup("graph", name, _NEIGHBOURHOODS)
 
 
 def kernel_class(name: str) -> type[Kernel]:
     """The kernel registered under ``name``."""
-    return _lookup("kernel", name, _KERNELS)
+    return lookup("kernel", name, _KERNELS)
 
 
 def available_graphs() -> tuple[str, ...]:

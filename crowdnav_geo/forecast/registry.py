@@ -1,0 +1,31 @@
+"""Name -> class registries (forecasters, graphs, kernels) with errors that suggest a name."""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+from crowdnav_geo.errors import ConfigError
+
+C = TypeVar("C", bound=type)
+
+
+def registering(registry: dict[str, Any], name: str) -> Callable[[C], C]:
+    """Class decorator: set ``cls.name = name`` and store the class in ``registry``."""
+
+    def decorator(cls: C) -> C:
+        cls.name = name  # type: ignore[attr-defined]
+        registry[name] = cls
+        return cls
+
+    return decorator
+
+
+def lookup(kind: str, name: str, registry: dict[str, Any]) -> Any:
+    """``registry[name]``, or a :class:`ConfigError` naming the kind, a close match and all names."""
+    if name not in registry:
+        close = difflib.get_close_matches(name, list(registry), n=1)
+        hint = f" Did you mean {close[0]!r}?" if close else ""
+        raise ConfigError(f"unknown {kind} {name!r}.{hint} Valid: {', '.join(sorted(registry))}")
+    return registry[name]
