@@ -23,7 +23,7 @@ def registering(registry: dict[str, Any], name: str) -> Callable[[C], C]:
 
 
 def lookup(kind: str, name: str, registry: dict[str, Any]) -> Any:
-    """``registry[name]``, or a :class:`ConfigError` naming the kind, a close match and all names."""
+    """Return ``registry[name]``; else a ConfigError naming the kind, a close match, all names."""
     if name not in registry:
         close = difflib.get_close_matches(name, list(registry), n=1)
         hint = f" Did you mean {close[0]!r}?" if close else ""
