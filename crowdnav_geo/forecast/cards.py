@@ -13,7 +13,7 @@ import torch
 
 from crowdnav_geo._version import __version__
 from crowdnav_geo.config import config_to_dict
-from crowdnav_geo.forecast.network import count_parameters
+from crowdnav_geo.forecast.network import count_parameters, reference_parameter_count
 from crowdnav_geo.forecast.train import TrainConfig, TrainResult
 from crowdnav_geo.io import atomic_write_json
 
@@ -65,6 +65,7 @@ def training_card(
         "best_val_loss": result.best_val_loss,
         "train_seconds": round(sum(h["seconds"] for h in result.history), 2),
         "parameters": count_parameters(result.model),
+        "reference_parameters": reference_parameter_count(result.model),
         "metrics": metrics or {},
         "versions": library_versions(),
     }
