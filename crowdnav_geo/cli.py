@@ -17,6 +17,7 @@ from crowdnav_geo.errors import CrowdGeoError
 #: Modules that contribute sub-commands, in the order ``--help`` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
     "crowdnav_geo.demo_cli",
+    "crowdnav_geo.envs.cli",
     "crowdnav_geo.data.cli",
     "crowdnav_geo.forecast.cli",
 )

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import time
-from typing import Any
 
 DEFAULT_GIF = "crowdgeo_demo.gif"
 
@@ -39,38 +38,28 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
 
 def run(args: argparse.Namespace) -> int:
     """Run the demo and print the table."""
-    import gymnasium as gym
-
     import crowdnav_geo  # noqa: F401  (registers the ids)
-    from crowdnav_geo.envs.metrics import aggregate_episodes, metrics_table
-    from crowdnav_geo.policies import make_planner, run_episode
-    from crowdnav_geo.rendering import save_gif
+    from crowdnav_geo.envs.metrics import metrics_table
+    from crowdnav_geo.errors import ConfigError
+    from crowdnav_geo.policies.evaluation import compare_forecasters
 
     if args.episodes < 1:
-        raise SystemExit("crowdgeo demo: --episodes must be >= 1")
-    rows: dict[str, dict[str, float]] = {}
-    gif_written = None
+        raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
+    config = {} if args.humans is None else {"num_humans": args.humans}
+    gif = None if args.no_gif else args.gif
     start = time.perf_counter()
-    for name in [n.strip() for n in args.forecasters.split(",") if n.strip()]:
-        config: dict[str, Any] = {"forecast": {"name": name}}
-        if args.humans is not None:
-            config["num_humans"] = args.humans
-        render = not args.no_gif and gif_written is None
-        env = gym.make(args.env, config=config, render_mode="rgb_array" if render else None)
-        planner = make_planner(args.planner)
-        summaries = []
-        for episode in range(args.episodes):
-            frames: list[Any] | None = [] if render and episode == 0 else None
-            summaries.append(run_episode(env, planner.act, seed=args.seed + episode, frames=frames))
-            if frames:
-                save_gif(args.gif, frames, fps=env.metadata.get("render_fps", 10))
-                gif_written = args.gif
-        env.close()
-        rows[f"{args.planner} + {name}"] = aggregate_episodes(summaries)
-    elapsed = time.perf_counter() - start
+    rows = compare_forecasters(
+        args.env,
+        [n.strip() for n in args.forecasters.split(",") if n.strip()],
+        args.planner,
+        episodes=args.episodes,
+        seed=args.seed,
+        config=config,
+        gif=gif,
+    )
     print(f"{args.env}: {args.episodes} episode(s) per forecaster, seeds from {args.seed}")
     print(metrics_table(rows))
-    if gif_written:
-        print(f"wrote {gif_written}")
-    print(f"({elapsed:.1f} s)")
+    if gif:
+        print(f"wrote {gif}")
+    print(f"({time.perf_counter() - start:.1f} s)")
     return 0

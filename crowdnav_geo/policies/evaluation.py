@@ -49,3 +49,48 @@ def evaluate_planner(
     """
     summaries = [run_episode(env, policy, seed + i) for i in range(episodes)]
     return aggregate_episodes(summaries), summaries
+
+
+def compare_forecasters(
+    env_id: str,
+    forecasters: list[str],
+    planner: str = "predictive",
+    *,
+    episodes: int = 3,
+    seed: int = 0,
+    config: dict[str, Any] | None = None,
+    gif: str | None = None,
+) -> dict[str, dict[str, float]]:
+    """Run a planner with each forecaster in the loop; optionally save a GIF of the first episode.
+
+    Args:
+        env_id: Registered CrowdGeo id.
+        forecasters: Forecaster names (``gnn``, ``constant_velocity``, ``oracle``, ``none``, ...).
+        planner: A name in :data:`crowdnav_geo.policies.PLANNERS`.
+        episodes: Episodes per forecaster, seeds ``seed, seed + 1, ...``.
+        seed: First seed.
+        config: EnvConfig overrides applied to every run (``forecast.name`` is set per row).
+        gif: Path of a GIF of the first forecaster's first episode (None: no rendering).
+
+    Returns:
+        ``"<planner> + <forecaster>"`` -> aggregated metrics (see :func:`aggregate_episodes`).
+    """
+    from crowdnav_geo.policies.predictive_planner import make_planner
+    from crowdnav_geo.rendering import save_gif
+
+    rows: dict[str, dict[str, float]] = {}
+    for index, name in enumerate(forecasters):
+        overrides = dict(config or {})
+        overrides["forecast"] = {**overrides.get("forecast", {}), "name": name}
+        render = gif is not None and index == 0
+        env = gym.make(env_id, config=overrides, render_mode="rgb_array" if render else None)
+        policy = make_planner(planner).act
+        summaries = []
+        for episode in range(episodes):
+            frames: list[np.ndarray] | None = [] if render and episode == 0 else None
+            summaries.append(run_episode(env, policy, seed=seed + episode, frames=frames))
+            if frames and gif is not None:
+                save_gif(gif, frames, fps=int(env.metadata.get("render_fps", 10)))
+        env.close()
+        rows[f"{planner} + {name}"] = aggregate_episodes(summaries)
+    return rows

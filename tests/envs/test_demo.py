@@ -15,3 +15,12 @@ def test_demo_compares_forecasters_without_a_gif(capsys):
     assert main(["demo", "--episodes", "1", "--no-gif", "--forecasters", "none,oracle"]) == 0
     out = capsys.readouterr().out
     assert "| predictive + none |" in out and "| predictive + oracle |" in out
+
+
+def test_env_list_and_eval(capsys):
+    assert main(["env", "list"]) == 0
+    out = capsys.readouterr().out
+    assert "| CrowdGeo-v0 | circle_crossing | 10 |" in out and "CrowdGeo-Replay-v0" in out
+    args = ["env", "eval", "--episodes", "1", "--forecasters", "none", "--config"]
+    assert main([*args, "envs/circle_crossing_invisible.toml"]) == 0
+    assert "| predictive + none |" in capsys.readouterr().out
