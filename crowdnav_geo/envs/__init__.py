@@ -5,6 +5,10 @@
 :mod:`crowdnav_geo.envs.observation` and :mod:`crowdnav_geo.envs.action`).
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
 from crowdnav_geo.envs.action import ACTION_TYPES, ActionType, InvalidActionError, register_action
 from crowdnav_geo.envs.config import (
     PRESETS,
@@ -23,6 +27,17 @@ from crowdnav_geo.envs.observation import (
 )
 from crowdnav_geo.envs.wrappers import FlattenCrowdObservation
 
+if TYPE_CHECKING:
+    from crowdnav_geo.envs.multi_robot_env import CrowdGeoParallelEnv
+
+
+def parallel_env(num_robots: int = 3, **kwargs: Any) -> CrowdGeoParallelEnv:
+    """The PettingZoo multi-robot env (``pettingzoo`` convention; imported on first use)."""
+    from crowdnav_geo.envs.multi_robot_env import CrowdGeoParallelEnv
+
+    return CrowdGeoParallelEnv(num_robots=num_robots, **kwargs)
+
+
 __all__ = [
     "ACTION_TYPES",
     "OBSERVATION_TYPES",
@@ -40,6 +55,7 @@ __all__ = [
     "load_env_config",
     "make_env_config",
     "metrics_table",
+    "parallel_env",
     "register_action",
     "register_observation",
 ]

@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+from pathlib import Path
+
 from crowdnav_geo.cli import main
 
 
@@ -22,5 +24,6 @@ def test_env_list_and_eval(capsys):
     out = capsys.readouterr().out
     assert "| CrowdGeo-v0 | circle_crossing | 10 |" in out and "CrowdGeo-Replay-v0" in out
     args = ["env", "eval", "--episodes", "1", "--forecasters", "none", "--config"]
-    assert main([*args, "envs/circle_crossing_invisible.toml"]) == 0
+    scenario = Path(__file__).resolve().parents[2] / "envs" / "circle_crossing_invisible.toml"
+    assert main([*args, str(scenario)]) == 0
     assert "| predictive + none |" in capsys.readouterr().out

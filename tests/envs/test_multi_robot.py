@@ -10,7 +10,9 @@ CONFIG = {"num_humans": 6, "forecast": {"name": "constant_velocity"}, "time_limi
 
 
 def make_env():
-    return CrowdGeoParallelEnv(num_robots=3, config=CONFIG)
+    from crowdnav_geo.envs import parallel_env
+
+    return parallel_env(num_robots=3, config=CONFIG)
 
 
 def test_parallel_api():
