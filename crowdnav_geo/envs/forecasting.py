@@ -154,8 +154,10 @@ def predict_batch(
         mask[i, : sizes[i]] = m
     forecast = forecaster.predict(history, mask)
     mean = np.asarray(forecast.mean, dtype=np.float64)
-    sigma = np.asarray(forecast.sigma, dtype=np.float64)
-    rho = np.asarray(forecast.rho, dtype=np.float64)
+    cov = np.asarray(forecast.cov, dtype=np.float64)  # sigma and rho from cov in one pass
+    sigma = np.sqrt(np.maximum(np.stack([cov[..., 0, 0], cov[..., 1, 1]], axis=-1), 0.0))
+    product = sigma[..., 0] * sigma[..., 1]
+    rho = np.where(product > 0.0, cov[..., 0, 1] / np.where(product > 0.0, product, 1.0), 0.0)
     fmask = np.asarray(forecast.mask, dtype=bool)
     results = []
     for i, size in enumerate(sizes):

@@ -40,7 +40,9 @@ class EpisodeMetrics:
         self.discomfort_steps = 0
         self.intrusion_steps = 0
         self._pending: deque[tuple[int, HumanForecast]] = deque()
-        self._frames: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=PRED_FRAMES)
+        # ring buffers of the last 12 true frames; frame g (1-based) lives in slot (g - 1) % 12
+        self._truth: np.ndarray | None = None  # [12, H, 2] m
+        self._truth_present: np.ndarray | None = None  # bool [12, H]
         self._frame = 0
         self.forecasts_scored = 0
         self.pairs_scored = 0
@@ -64,31 +66,40 @@ class EpisodeMetrics:
 
     def record_frame(self, positions: np.ndarray, present: np.ndarray) -> None:
         """Add the true positions [H, 2] m at a new forecaster frame; score due forecasts."""
+        if self._truth is None or self._truth.shape[1] != len(present):
+            self._truth = np.zeros((PRED_FRAMES, len(present), 2))
+            self._truth_present = np.zeros((PRED_FRAMES, len(present)), dtype=bool)
+        assert self._truth_present is not None
+        slot = self._frame % PRED_FRAMES
+        self._truth[slot] = positions
+        self._truth_present[slot] = present
         self._frame += 1
-        self._frames.append((np.asarray(positions, np.float64), np.asarray(present, bool)))
         while self._pending and self._pending[0][0] + PRED_FRAMES <= self._frame:
-            _, forecast = self._pending.popleft()
-            self._score(forecast)
+            made_at, forecast = self._pending.popleft()
+            self._score(forecast, made_at)
 
     def record_forecast(self, forecast: HumanForecast) -> None:
         """Keep a forecast made at the current frame until its horizon has passed."""
         if forecast.mask.any():
             self._pending.append((self._frame, forecast))
 
-    def _score(self, forecast: HumanForecast) -> None:
-        truth = np.stack([frame[0] for frame in self._frames])  # [12, H, 2]
-        present = np.stack([frame[1] for frame in self._frames]).all(axis=0)
-        valid = forecast.mask & present
+    def _score(self, forecast: HumanForecast, made_at: int) -> None:
+        """Score a forecast made at frame ``made_at`` against frames made_at + 1 .. made_at + 12."""
+        assert self._truth is not None and self._truth_present is not None
+        slots = (made_at + np.arange(PRED_FRAMES)) % PRED_FRAMES
+        valid = forecast.mask & self._truth_present[slots].all(axis=0)
         if not valid.any():
             return
-        errors = np.linalg.norm(forecast.mean[:, valid] - truth[:, valid], axis=-1)  # [12, M]
+        truth = self._truth[slots][:, valid]  # [12, M, 2]
+        gap = forecast.mean[:, valid] - truth
+        errors = np.sqrt(np.einsum("kmi,kmi->km", gap, gap))  # [12, M]
         self.forecasts_scored += 1
         self.pairs_scored += int(valid.sum())
         self._ade_sum += float(errors.mean(axis=0).sum())
         self._fde_sum += float(errors[-1].sum())
         if forecast.samples is not None:
             sample_errors = np.linalg.norm(
-                forecast.samples[:, :, valid] - truth[None, :, valid], axis=-1
+                forecast.samples[:, :, valid] - truth[None], axis=-1
             )  # [S, 12, M]
             self._min_ade_sum += float(sample_errors.mean(axis=1).min(axis=0).sum())
             self._min_fde_sum += float(sample_errors[:, -1].min(axis=0).sum())
