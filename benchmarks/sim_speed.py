@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from crowdnav_geo.crowd import CrowdSimulation
-from crowdnav_geo.io import atomic_write_json
+from crowdnav_geo.io import atomic_write_json, atomic_write_text
 
 SIZES = (5, 20, 100, 200)
 STEP_S = 0.4  # [s] control step of both simulators
@@ -51,7 +51,16 @@ def circle_size(num_humans: int) -> dict[str, float]:
     }
 
 
-def make_ours(num_humans: int, num_robots: int, backend: str) -> CrowdSimulation:
+#: preset -> CrowdConfig timing overrides. "default": 0.1 s physics sub-steps, social force on
+#: every sub-step. "coarse": 0.2 s sub-steps, social force once per 0.4 s step like PySocialForce (faster,
+#: but fast head-on pairs can overlap or pass through each other; see crowd/simulation.py).
+PRESETS: dict[str, dict[str, int]] = {
+    "default": {},
+    "coarse": {"physics_substeps": 2, "force_updates": 1},
+}
+
+
+def make_ours(num_humans: int, num_robots: int, backend: str, preset: str) -> CrowdSimulation:
     return CrowdSimulation(
         {
             "num_humans": num_humans,
@@ -59,6 +68,7 @@ def make_ours(num_humans: int, num_robots: int, backend: str) -> CrowdSimulation
             "new_goal_on_arrival": False,
             "layout": circle_size(num_humans),
             "social_force": {"backend": backend},
+            **PRESETS[preset],
         }
     )
 
@@ -101,35 +111,43 @@ def speed_table(budget_s: float, backend: str) -> list[dict[str, float]]:
         config_file = handle.name
     rows = []
     for num_humans in SIZES:
-        sim = make_ours(num_humans, 0, backend)
-        sim.reset(np.random.default_rng(0))
-        state = initial_state(sim)
-        time_ours(sim, 0, 5)  # warm-up (numba kernel, caches)
+        sims = {name: make_ours(num_humans, 0, backend, name) for name in PRESETS}
+        sims["default"].reset(np.random.default_rng(0))
+        state = initial_state(sims["default"])
+        for sim in sims.values():
+            time_ours(sim, 0, 5)  # warm-up (numba kernel, caches)
         time_psf(state, config_file, 3)
-        ours, theirs = [], []
+        ours: dict[str, list[float]] = {name: [] for name in PRESETS}
+        theirs: list[float] = []
         started = time.perf_counter()
-        while len(ours) < 3 or time.perf_counter() - started < budget_s:
-            ours.append(time_ours(sim, 0, RUN_STEPS))
+        while len(theirs) < 3 or time.perf_counter() - started < budget_s:
+            for name, sim in sims.items():
+                ours[name].append(time_ours(sim, 0, RUN_STEPS))
             theirs.append(time_psf(state, config_file, RUN_STEPS))
-            if len(ours) >= 25:
+            if len(theirs) >= 25:
                 break
-        ours_s, theirs_s = statistics.median(ours), statistics.median(theirs)
-        robot = make_ours(num_humans, 1, backend)
-        with_robot = statistics.median(time_ours(robot, 0, RUN_STEPS) for _ in range(3))
-        rows.append(
-            {
-                "humans": num_humans,
-                "ours_steps_per_s": 1.0 / ours_s,
-                "pysocialforce_steps_per_s": 1.0 / theirs_s,
-                "ratio": theirs_s / ours_s,
-                "ours_us_per_step": ours_s * 1e6,
-                "ours_with_robot_us_per_step": with_robot * 1e6,
-                "runs": len(ours),
-            }
+        theirs_s = statistics.median(theirs)
+        row: dict[str, float] = {
+            "humans": num_humans,
+            "pysocialforce_steps_per_s": 1.0 / theirs_s,
+            "runs": len(theirs),
+        }
+        for name in PRESETS:
+            ours_s = statistics.median(ours[name])
+            row[f"{name}_steps_per_s"] = 1.0 / ours_s
+            row[f"{name}_us_per_step"] = ours_s * 1e6
+            row[f"{name}_ratio"] = theirs_s / ours_s
+        robot = make_ours(num_humans, 1, backend, "default")
+        row["default_with_robot_us_per_step"] = 1e6 * statistics.median(
+            time_ours(robot, 0, RUN_STEPS) for _ in range(3)
         )
-        ratio = theirs_s / ours_s
+        rows.append(row)
         print(
-            f"| {num_humans} | {1 / ours_s:,.0f} | {1 / theirs_s:,.0f} | {ratio:.1f}x |", flush=True
+            f"| {num_humans} | {row['default_steps_per_s']:,.0f} "
+            f"| {row['coarse_steps_per_s']:,.0f} "
+            f"| {row['pysocialforce_steps_per_s']:,.0f} | {row['default_ratio']:.1f}x "
+            f"| {row['coarse_ratio']:.1f}x |",
+            flush=True,
         )
     Path(config_file).unlink()
     return rows
@@ -182,12 +200,15 @@ def main() -> None:
     args = parser.parse_args()
     logging.disable(logging.INFO)  # PySocialForce logs every construction
 
-    probe = make_ours(5, 0, args.backend)
+    probe = make_ours(5, 0, args.backend, "default")
     probe.reset(np.random.default_rng(0))
     backend = probe._behavior.crowd.model.backend
     print(f"social-force backend: {backend}; step {STEP_S} s; {RUN_STEPS}-step runs, median\n")
-    print("| humans | ours (steps/s) | PySocialForce (steps/s) | ratio |")
-    print("|---:|---:|---:|---:|")
+    print(
+        "| humans | ours, default (steps/s) | ours, coarse (steps/s) | PySocialForce (steps/s) "
+        "| ratio default | ratio coarse |"
+    )
+    print("|---:|---:|---:|---:|---:|---:|")
     rows = speed_table(args.budget, args.backend)
     memory = memory_run(args.memory_steps, args.backend)
     print(
@@ -206,6 +227,7 @@ def main() -> None:
             "command": "python benchmarks/sim_speed.py",
             "backend": backend,
             "step_s": STEP_S,
+            "presets": PRESETS,
             "run_steps": RUN_STEPS,
             "sizes": rows,
             "memory": memory,
@@ -219,7 +241,38 @@ def main() -> None:
             "machine": platform.platform(),
         },
     )
-    print(f"wrote {args.json}")
+    lines = [
+        "# Crowd simulation speed",
+        "",
+        f"`{' '.join(['python', 'benchmarks/sim_speed.py'])}`; social-force backend {backend}; "
+        f"{STEP_S} s steps; medians of alternating {RUN_STEPS}-step runs; numbers in "
+        f"`{args.json.name}`. Circle crossing (CrowdNav's 4 m radius up to 20 people, larger "
+        "beyond), no robot, pedestrians stop at their goals, same spawns for both simulators.",
+        "",
+        "- *default*: 0.1 s pymunk sub-steps, social force on each (the library default).",
+        "- *coarse*: 0.2 s sub-steps, social force once per 0.4 s step as PySocialForce does",
+        "  (faster; fast head-on pairs can overlap or pass through each other).",
+        "",
+        "| humans | ours, default (steps/s) | ours, coarse (steps/s) | PySocialForce (steps/s) "
+        "| ratio default | ratio coarse |",
+        "|---:|---:|---:|---:|---:|---:|",
+    ]
+    lines += [
+        f"| {r['humans']} | {r['default_steps_per_s']:,.0f} | {r['coarse_steps_per_s']:,.0f} "
+        f"| {r['pysocialforce_steps_per_s']:,.0f} | {r['default_ratio']:.1f}x "
+        f"| {r['coarse_ratio']:.1f}x |"
+        for r in rows
+    ]
+    lines += [
+        "",
+        f"Memory: {memory['steps']:,} steps of 5 humans + 1 robot (default preset, reading the "
+        f"8-frame history every step): RSS {memory['rss_start_mib']:.1f} -> "
+        f"{memory['rss_end_mib']:.1f} MiB (growth {memory['rss_growth_mib']:+.2f} MiB). "
+        "`--memory-steps 1000000` runs the long check.",
+    ]
+    markdown_path = args.json.with_suffix(".md")
+    atomic_write_text(markdown_path, "\n".join(lines) + "\n")
+    print(f"wrote {args.json} and {markdown_path}")
 
 
 if __name__ == "__main__":

@@ -136,7 +136,7 @@ class CrowdConfig:
     num_robots: int = 1  # robots (reset(num_robots=...) overrides it)
     dt: float = 0.4  # [s] control step (the forecaster's frame period by default)
     physics_substeps: int = 4  # pymunk sub-steps per control step (0.1 s each by default)
-    force_updates: int = 2  # behaviour (social-force) evaluations per control step (0.2 s)
+    force_updates: int = 4  # behaviour (social-force) evaluations per control step (every sub-step)
     frame_period: float = 0.4  # [s] period of the history frames handed to the forecaster
     history_frames: int = 20  # frames kept in the history ring buffer
     human_radius: float = 0.3  # [m]

@@ -337,9 +337,9 @@ class DoorwayScenario(Scenario):
     The rooms fill ``x in [-L/2, L/2]``, ``y in [-W/2, W/2]`` (``layout.room_length``,
     ``layout.room_width``), closed by walls, with a dividing wall at ``x = 0`` that has a gap of
     ``layout.door_width`` centred on ``y = 0``. Two of every three humans go left to right, the
-    third right to left; robots go left to right. A pedestrian still in the wrong room steers at a
-    point 0.6 m past the door, in the right-hand half of the door for its direction (opposite
-    streams would otherwise meet head-on and deadlock), and then at its goal.
+    third right to left; robots go left to right. A pedestrian not yet 0.3 m into its goal's room
+    steers at a point 0.6 m past the door, in the right-hand half of the door for its direction
+    (opposite streams would otherwise meet head-on and deadlock), and then at its goal.
     """
 
     name = "doorway"
@@ -408,7 +408,7 @@ class DoorwayScenario(Scenario):
     def steering_targets(self, positions: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """Aim through the door while still in the wrong room."""
         heading = np.sign(goals.real)  # +1: walking to the right room
-        wrong_room = positions.real * goals.real < 0
+        wrong_room = positions.real * heading < 0.3  # not yet 0.3 m past the dividing wall
         # Keep right: walkers towards +x use the door's lower half, towards -x its upper half, so
         # that two opposite streams do not meet head-on in the doorway and deadlock.
         lane = -heading * self.config.layout.door_width / 4

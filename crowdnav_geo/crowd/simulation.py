@@ -5,10 +5,11 @@ sub-steps (4 by default: a fixed 0.1 s physics step). pymunk detects contacts on
 step, so two bodies of 0.3 m radius can pass through each other when they close by a diameter
 (0.6 m) within one step; at 0.1 s that takes a closing speed of 6 m/s, twice that of a robot at
 1 m/s meeting a pedestrian at 2 m/s (at 0.2 s such pairs measurably overlapped). The pedestrians'
-behaviour is evaluated ``config.force_updates`` times per control step (2 by default: every 0.2 s);
-its force is held and re-applied on every sub-step in between, because pymunk clears forces after
-each ``space.step``. Robots are dynamic bodies whose velocity is set to the command on every
-sub-step; pymunk resolves every contact and reports it as a :class:`Collision`.
+behaviour is evaluated ``config.force_updates`` times per control step (4 by default: on every
+sub-step; evaluating every 0.2 s measured more contacts and jitter in crowd_realism) and its force
+is (re-)applied on every sub-step, because pymunk clears forces after each ``space.step``. Robots
+are dynamic bodies whose velocity is set to the command on every sub-step; pymunk resolves every
+contact and reports it as a :class:`Collision`.
 """
 
 from __future__ import annotations

@@ -1,0 +1,79 @@
+"""Run a crowd scenario with a robot that drives straight at its goal, and plot the trajectories.
+
+python examples/sim_crowd.py                                  # circle crossing, 10 people
+python examples/sim_crowd.py --scenario doorway --humans 12
+python examples/sim_crowd.py --scenario replay_zara1 --reactive --plot zara1.png
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from crowdnav_geo.crowd import CrowdSimulation, available_scenarios
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="circle_crossing", choices=available_scenarios())
+    parser.add_argument("--humans", type=int, default=10)
+    parser.add_argument("--steps", type=int, default=60, help="control steps of 0.4 s")
+    parser.add_argument("--speed", type=float, default=1.0, help="robot speed [m/s]")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--reactive", action="store_true", help="replayed people avoid the robot")
+    parser.add_argument("--invisible", action="store_true", help="people ignore the robot")
+    parser.add_argument("--plot", default=None, help="save a PNG of the trajectories here")
+    args = parser.parse_args()
+
+    sim = CrowdSimulation(
+        {
+            "scenario": args.scenario,
+            "num_humans": args.humans,
+            "robot_visible": not args.invisible,
+            "replay": {"reactive": args.reactive},
+        }
+    )
+    sim.reset(np.random.default_rng(args.seed))
+    humans, robots, present, collisions = [], [], [], []
+    for _ in range(args.steps):
+        offset = sim.robots.goals - sim.robots.positions
+        distance = np.linalg.norm(offset, axis=1, keepdims=True)
+        command = (
+            offset / np.maximum(distance, 1e-9) * np.minimum(args.speed, distance / sim.config.dt)
+        )
+        collisions += sim.step(command)
+        humans.append(sim.humans.positions)
+        present.append(sim.humans.present)
+        robots.append(sim.robots.positions)
+
+    print(f"{args.scenario}: {len(sim.humans.present)} pedestrians, {sim.time:.1f} s simulated")
+    print(f"robot at {sim.robots.positions[0].round(2)}, goal {sim.robots.goals[0].round(2)}")
+    kinds: dict[str, int] = {}
+    for collision in collisions:
+        kinds[collision.kind] = kinds.get(collision.kind, 0) + 1
+    print("collisions:", kinds or "none")
+
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        trail, seen = np.array(humans), np.array(present)
+        figure, axis = plt.subplots(figsize=(6, 6))
+        for (x0, y0), (x1, y1) in sim.walls:
+            axis.plot([x0, x1], [y0, y1], color="black", linewidth=2)
+        for i in range(trail.shape[1]):
+            points = np.where(seen[:, i, None], trail[:, i], np.nan)
+            axis.plot(points[:, 0], points[:, 1], linewidth=1)
+        robot = np.array(robots)[:, 0]
+        axis.plot(robot[:, 0], robot[:, 1], color="red", linewidth=2.5, label="robot")
+        axis.set_aspect("equal")
+        axis.legend()
+        figure.savefig(args.plot, dpi=100)
+        print(f"saved {args.plot}")
+
+
+if __name__ == "__main__":
+    main()
