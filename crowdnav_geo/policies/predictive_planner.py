@@ -27,6 +27,7 @@ from crowdnav_geo.envs.config import FORECAST_FRAME_PERIOD_S, PRED_FRAMES
 from crowdnav_geo.envs.observation import point_segment_distance, unflatten
 
 WALL_THICKNESS_M = 0.05  # [m] radius of the simulation's wall segments
+FINE_STEPS = 4  # collision checks per forecast frame (every 0.1 s)
 
 
 @dataclass
@@ -66,8 +67,11 @@ class PredictivePlanner:
         times = np.arange(1, c.horizon_frames + 1) * FORECAST_FRAME_PERIOD_S
         self._times = times  # [J] s
         self._weights = c.discount ** np.arange(c.horizon_frames)  # [J]
-        self._fine_times = np.arange(1, 4 * c.horizon_frames + 1) * FORECAST_FRAME_PERIOD_S / 4
-        self._fine_weights = c.discount ** (np.arange(4 * c.horizon_frames) // 4)
+        fine = np.arange(1, FINE_STEPS * c.horizon_frames + 1) / FINE_STEPS  # [4J] in frames
+        self._fine_times = fine * FORECAST_FRAME_PERIOD_S
+        self._fine_weights = c.discount ** (np.ceil(fine) - 1)
+        self._fine_index = np.minimum(np.floor(fine).astype(np.int64), c.horizon_frames - 1)
+        self._fine_fraction = fine - self._fine_index
 
     def candidates(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """Candidate actions [C, 2] in the unit disc (the fan plus straight-to-goal moves)."""
@@ -100,18 +104,25 @@ class PredictivePlanner:
         j = c.horizon_frames
         forecasts = observation["forecasts"][present, :j].astype(np.float64)  # [M, J, 5]
         has_forecast = observation["forecast_mask"][present] > 0.5
-        extrapolated = (
-            humans[present, None, 0:2] + humans[present, None, 2:4] * self._times[None, :, None]
-        )
+        now = humans[present, None, 0:2]  # [M, 1, 2]
+        extrapolated = now + humans[present, None, 2:4] * self._times[None, :, None]
         future = np.where(has_forecast[:, None, None], forecasts[..., 0:2], extrapolated)
         sigma = np.where(has_forecast[:, None], forecasts[..., 2:4].max(axis=-1), 0.0)  # [M, J]
-        gap = path[:, :, None, :] - future.transpose(1, 0, 2)[None]  # [C, J, M, 2]
+        # linear interpolation from now (t = 0) through the frames, every 0.1 s
+        future = np.concatenate([now, future], axis=1)  # [M, J + 1, 2]
+        sigma = np.concatenate([np.zeros((sigma.shape[0], 1)), sigma], axis=1)
+        low, frac = self._fine_index, self._fine_fraction
+        future = future[:, low] + frac[None, :, None] * (future[:, low + 1] - future[:, low])
+        sigma = sigma[:, low] + frac[None, :] * (sigma[:, low + 1] - sigma[:, low])
+        fine_path = velocity[:, None, :] * self._fine_times[None, :, None]  # [C, 4J, 2]
+        gap = fine_path[:, :, None, :] - future.transpose(1, 0, 2)[None]  # [C, 4J, M, 2]
         clearance = np.linalg.norm(gap, axis=-1) - (radius + humans[present, 4])[None, None]
-        margin = c.comfort_distance + c.uncertainty_scale * sigma.T[None]  # [1, J, M]
-        hit = (clearance < 0.0).any(axis=2)  # [C, J]
+        margin = c.comfort_distance + c.uncertainty_scale * sigma.T[None]  # [1, 4J, M]
+        hit = (clearance < 0.0).any(axis=2)  # [C, 4J]
         intrusion = np.clip(margin - clearance, 0.0, None).sum(axis=2)
-        cost += c.collision_weight * (hit * self._weights).sum(axis=1)
-        cost += c.comfort_weight * (intrusion * self._weights).sum(axis=1)
+        weights = self._fine_weights / FINE_STEPS  # per-frame weights spread over sub-steps
+        cost += c.collision_weight * (hit * weights).sum(axis=1)
+        cost += c.comfort_weight * (intrusion * weights).sum(axis=1)
         return cost
 
     def _wall_costs(
