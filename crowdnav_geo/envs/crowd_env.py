@@ -53,7 +53,13 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
     :class:`~crowdnav_geo.envs.observation.CrowdObservation`): ``robot`` [8], ``humans`` [K, 6],
     ``human_mask`` [K], ``forecasts`` [K, 12, 5], ``forecast_mask`` [K], with K =
     ``observation.max_humans`` (10) nearest humans by clearance, nearest first, zero-padded.
-    Positions are relative to the robot, in world axes.
+    Positions are relative to the robot, in world axes. Forecasts come from the simulation's
+    ring buffer of the last 8 frames (0.4 s apart); a pedestrian seen for fewer than 8 frames has
+    the missing ones filled with its first known position (so forecasts made in the first 3.2 s
+    of an episode see a standing start unless ``warmup_time`` is set). Forecasters by name
+    (``forecast.name``): ``gnn`` (shipped deploy weights), ``constant_velocity``, ``linear``,
+    ``oracle`` (look-ahead copy of the simulation; the recording in replay) and ``none``.
+    The corridor and doorway ids use ``crowd_walls``, which adds the nearest wall segments.
 
     ## Action Space
     ``holonomic`` (default): ``Box(-1, 1, (2,))``, the velocity over the preferred speed; clipped
@@ -85,6 +91,7 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
     raises :class:`~crowdnav_geo.errors.ConfigError` naming it); ``reset(options={"config":
     {...}})`` changes it for the following episodes (except the ``observation``/``action`` sections,
     which fix the spaces). ``preset`` picks the base config (the registered ids set it).
+    ``warmup_time`` [s] lets the crowd walk (robot waiting) before the episode starts.
 
     ## Version History
     - v0: first release.
