@@ -50,8 +50,9 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
 
     ## Observation Space
     A flat ``Dict`` of ``Box``es (``observation.type = "crowd"``, see
-    :class:`~crowdnav_geo.envs.observation.CrowdObservation`): ``robot`` [8], ``humans`` [K, 6],
-    ``human_mask`` [K], ``forecasts`` [K, 12, 5], ``forecast_mask`` [K], with K =
+    :class:`~crowdnav_geo.envs.observation.CrowdObservation`), every key 1-D as SB3 wants:
+    ``robot`` [8], ``humans`` [K * 6], ``human_mask`` [K], ``forecasts`` [K * 12 * 5],
+    ``forecast_mask`` [K] (``unflatten`` gives [K, 6] and [K, 12, 5] views), with K =
     ``observation.max_humans`` (10) nearest humans by clearance, nearest first, zero-padded.
     Positions are relative to the robot, in world axes. Forecasts come from the simulation's
     ring buffer of the last 8 frames (0.4 s apart); a pedestrian seen for fewer than 8 frames has
