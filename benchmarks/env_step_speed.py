@@ -6,8 +6,9 @@ reported as ms per reset; vector envs: their autoresets are inside the timing):
 1. one env, 5 humans, no forecaster (target >= 5,000 steps/s);
 2. one env, 20 humans, GNN forecast every step (dt = 0.4 s = the frame period; target >= 1,000);
 3. ``BatchedForecastVectorEnv`` of 16 x 20 humans, GNN forecasts of all 16 in one forward pass
-   (target >= 3,000 env-steps/s in total), beside gymnasium's ``SyncVectorEnv`` doing the same
-   one env at a time.
+   (target >= 3,000 env-steps/s in total); ``ProcessBatchedVectorEnv``, the same split over
+   worker processes (one batched forward pass per worker); and gymnasium's ``SyncVectorEnv``
+   forecasting one env at a time.
 
 Run: ``python benchmarks/env_step_speed.py`` (about a minute). Prints a markdown table and writes
 ``docs/results/env_step_speed.json``.
@@ -28,6 +29,7 @@ import torch
 
 import crowdnav_geo
 from crowdnav_geo.envs import CrowdGeoEnv
+from crowdnav_geo.envs.process_vector_env import ProcessBatchedVectorEnv
 from crowdnav_geo.envs.vector_env import BatchedForecastVectorEnv
 from crowdnav_geo.io import atomic_write_json, atomic_write_text
 
@@ -85,6 +87,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=8.0, help="timed seconds per case")
     parser.add_argument("--forecaster", default="gnn", help="forecaster of cases 2 and 3 (gnn)")
     parser.add_argument("--num-envs", type=int, default=16)
+    parser.add_argument("--workers", type=int, default=0, help="processes (0: CPUs, at most 4)")
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
@@ -95,12 +98,22 @@ def main() -> None:
     five, five_reset = time_single({"num_humans": 5, "forecast": {"name": "none"}}, args.seconds)
     gnn20, gnn20_reset = time_single(twenty, args.seconds)
     batched = time_vector(BatchedForecastVectorEnv(n, config=twenty), args.seconds)
+    workers = args.workers or min(4, os.cpu_count() or 1)
+    processes = time_vector(
+        ProcessBatchedVectorEnv(n, num_workers=workers, config=twenty), args.seconds
+    )
     sync = gym.make_vec("CrowdGeo-v0", num_envs=n, vectorization_mode="sync", config=twenty)
     synced = time_vector(sync, args.seconds)
     cases = [
         ("1 env, 5 humans, no forecaster", 5000, five, five_reset),
         (f"1 env, 20 humans, {args.forecaster} every step", 1000, gnn20, gnn20_reset),
         (f"BatchedForecastVectorEnv {n} x 20 humans, {args.forecaster}", 3000, batched, None),
+        (
+            f"ProcessBatchedVectorEnv {n} x 20 humans, {workers} workers, {args.forecaster}",
+            3000,
+            processes,
+            None,
+        ),
         (f"gymnasium SyncVectorEnv {n} x 20 humans, {args.forecaster}", None, synced, None),
     ]
     lines = ["| Case | steps/s | target | met | reset [ms] |", "|---|---|---|---|---|"]

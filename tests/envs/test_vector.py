@@ -56,3 +56,27 @@ def test_batched_forecasts_equal_one_env_at_a_time():
         ended = terminated | truncated
     assert vec.observation_space.contains(obs)
     vec.close()
+
+
+def test_process_vector_env_matches_the_in_process_one():
+    from crowdnav_geo.envs.process_vector_env import ProcessBatchedVectorEnv
+
+    config = {**CONFIG, "forecast": {"name": "constant_velocity"}}
+    local = BatchedForecastVectorEnv(3, config=config)
+    remote = ProcessBatchedVectorEnv(3, num_workers=2, config=config)
+    try:
+        obs_a, _ = local.reset(seed=3)
+        obs_b, _ = remote.reset(seed=3)
+        for step in range(14):
+            for key in obs_a:
+                np.testing.assert_array_equal(obs_a[key], obs_b[key])
+            act = actions(step, 3)
+            obs_a, rew_a, term_a, trunc_a, info_a = local.step(act)
+            obs_b, rew_b, term_b, trunc_b, info_b = remote.step(act)
+            np.testing.assert_array_equal(rew_a, rew_b)
+            np.testing.assert_array_equal(term_a | trunc_a, term_b | trunc_b)
+            np.testing.assert_array_equal(info_a["goal_distance"], info_b["goal_distance"])
+        assert remote.observation_space.contains(obs_b)
+    finally:
+        local.close()
+        remote.close()
