@@ -97,7 +97,7 @@ class ProcessBatchedVectorEnv(VectorEnv[Any, Any, Any]):
         self.num_envs = num_envs
         base, extra = divmod(num_envs, num_workers)
         self.sizes = [base + (1 if w < extra else 0) for w in range(num_workers)]
-        kwargs = {"env_id": env_id, "config": dict(config or {}), "preset": preset}
+        kwargs: dict[str, Any] = {"env_id": env_id, "config": dict(config or {}), "preset": preset}
         probe = BatchedForecastVectorEnv(1, **kwargs)  # for the spaces, in this process
         self.single_observation_space = probe.single_observation_space
         self.single_action_space = probe.single_action_space
@@ -105,9 +105,9 @@ class ProcessBatchedVectorEnv(VectorEnv[Any, Any, Any]):
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.render_mode = None
-        ctx = mp.get_context(context)
+        ctx: Any = mp.get_context(context)
         self._connections: list[Connection] = []
-        self._processes = []
+        self._processes: list[Any] = []
         for size in self.sizes:
             parent, child = ctx.Pipe()
             process = ctx.Process(target=_worker, args=(child, size, kwargs), daemon=True)
