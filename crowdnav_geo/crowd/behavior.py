@@ -79,6 +79,34 @@ class HumanBehavior(ABC):
     def target_velocities(self, state: AgentState, horizon: float) -> np.ndarray:
         """Velocity ``complex [H]`` m/s each force-driven pedestrian wants after ``horizon`` s."""
 
+    def write_forces(
+        self,
+        time: float,
+        positions: np.ndarray,
+        velocities: np.ndarray,
+        num_robots: int,
+        horizon: float,
+        force_scale: float,
+        out: np.ndarray,
+    ) -> None:
+        """Write the force [N] for the next ``horizon`` s on each pedestrian into ``out``.
+
+        ``force_scale * (v_target - v)`` with ``force_scale = mass / horizon`` [kg/s]; rows of
+        kinematic pedestrians are ignored by the caller. Subclasses may override it with a fused
+        computation (the social-force kernel writes ``out`` directly).
+
+        Args:
+            time: [s].
+            positions: complex ``[R + H]`` m, robots first.
+            velocities: complex ``[R + H]`` m/s.
+            num_robots: R.
+            horizon: [s].
+            force_scale: [kg/s].
+            out: complex ``[H]`` N, written in place.
+        """
+        state = AgentState(time, positions, velocities, num_robots)
+        out[:] = (self.target_velocities(state, horizon) - velocities[num_robots:]) * force_scale
+
     def kinematic_positions(self, time: float) -> np.ndarray:
         """Where kinematic pedestrians are at ``time`` [s], complex ``[H]`` m (others: anything)."""
         return np.zeros(self.num_humans, dtype=np.complex128)
@@ -145,7 +173,7 @@ class SocialForceCrowd:
         self._last_active: np.ndarray | None = None
         self._last_sources: np.ndarray | None = None
 
-    def _update_pairs(
+    def update_pairs(
         self, active: np.ndarray, sources_present: np.ndarray, robots_only: np.ndarray | None
     ) -> None:
         """Tell the model which pairs interact (humans are sources after the robots)."""
@@ -184,6 +212,8 @@ class SocialForceCrowd:
         sources_present: np.ndarray,
         horizon: float,
         robots_only: np.ndarray | None = None,
+        force_scale: float = 0.0,
+        out: np.ndarray | None = None,
     ) -> np.ndarray:
         """Capped velocity ``complex [H]`` after ``horizon`` s under the social force.
 
@@ -196,9 +226,11 @@ class SocialForceCrowd:
             sources_present: ``bool [R + H]`` agents that exert them.
             horizon: [s].
             robots_only: ``bool [H]`` pedestrians repelled by robots (and walls) only.
+            force_scale: If > 0, return the force ``force_scale * (v - v_now)`` [N] instead.
+            out: complex ``[H]`` to write the result into.
         """
         positions, velocities = state.humans
-        self._update_pairs(active, sources_present, robots_only)
+        self.update_pairs(active, sources_present, robots_only)
         return self.model.velocities_after(
             horizon,
             positions,
@@ -208,12 +240,14 @@ class SocialForceCrowd:
             max_speeds,
             state.positions,
             state.velocities,
-            self._strength,
+            self.strength,
+            force_scale,
+            out,
         )
 
     def prepare(self, num_humans: int) -> None:
         """Fix the number of humans for the episode (sources are the robots, then the humans)."""
-        self._strength = np.concatenate([self.robot_strength, np.ones(num_humans)])
+        self.strength = np.concatenate([self.robot_strength, np.ones(num_humans)])
 
 
 @register_behavior
@@ -229,6 +263,8 @@ class SocialForceBehavior(HumanBehavior):
 
     def reset(self, scenario: Scenario, layout: ScenarioLayout, rng: np.random.Generator) -> None:
         """Take goals from ``layout`` and draw desired speeds from ``rng``."""
+        from crowdnav_geo.crowd.scenarios import Scenario
+
         self.scenario = scenario
         self.num_humans = len(layout.human_starts)
         num_robots = len(layout.robot_starts)
@@ -243,6 +279,9 @@ class SocialForceBehavior(HumanBehavior):
         self.max_speeds = self.preferred_speeds * self.config.social_force.max_speed_factor
         self._all = np.ones(self.num_humans, dtype=bool)
         self._sources = np.ones(num_robots + self.num_humans, dtype=bool)
+        self.crowd.update_pairs(self._all, self._sources, None)
+        self._kernel = self.crowd.model.kernel
+        self._plain_targets = type(scenario).steering_targets is Scenario.steering_targets
 
     def update(self, state: AgentState, rng: np.random.Generator) -> None:
         """Hand arrived pedestrians a new goal (or stop them)."""
@@ -261,6 +300,51 @@ class SocialForceBehavior(HumanBehavior):
 
     def target_velocities(self, state: AgentState, horizon: float) -> np.ndarray:
         """Social-force velocity of every pedestrian after ``horizon`` s."""
+        return self._social_force(state, horizon, 0.0, None)
+
+    def write_forces(
+        self,
+        time: float,
+        positions: np.ndarray,
+        velocities: np.ndarray,
+        num_robots: int,
+        horizon: float,
+        force_scale: float,
+        out: np.ndarray,
+    ) -> None:
+        """The social force itself, written by the kernel into ``out`` (see the base class)."""
+        if self._kernel is None:
+            state = AgentState(time, positions, velocities, num_robots)
+            self._social_force(state, horizon, force_scale, out)
+            return
+        # Fast path (numba): one call straight into the compiled kernel, which at a few
+        # pedestrians costs less than the Python calls around it.
+        humans = positions[num_robots:]
+        speeds = self.desired_speeds
+        if not self.config.new_goal_on_arrival:  # slow down to stand at the goal
+            speeds = speeds * np.minimum(np.abs(self.goals - humans) * (1 / ARRIVAL_SLOWDOWN_M), 1)
+        targets = (
+            self.goals
+            if self._plain_targets
+            else self.scenario.steering_targets(humans, self.goals)
+        )
+        self.crowd.model.forces_into(
+            horizon,
+            force_scale,
+            humans,
+            velocities[num_robots:],
+            targets,
+            speeds,
+            self.max_speeds,
+            positions,
+            velocities,
+            self.crowd.strength,
+            out,
+        )
+
+    def _social_force(
+        self, state: AgentState, horizon: float, force_scale: float, out: np.ndarray | None
+    ) -> np.ndarray:
         positions, _ = state.humans
         targets = self.scenario.steering_targets(positions, self.goals)
         speeds = self.desired_speeds
@@ -268,5 +352,13 @@ class SocialForceBehavior(HumanBehavior):
             closeness = np.abs(self.goals - positions) * (1.0 / ARRIVAL_SLOWDOWN_M)
             speeds = speeds * np.minimum(closeness, 1.0)
         return self.crowd.velocities(
-            state, targets, speeds, self.max_speeds, self._all, self._sources, horizon
+            state,
+            targets,
+            speeds,
+            self.max_speeds,
+            self._all,
+            self._sources,
+            horizon,
+            force_scale=force_scale,
+            out=out,
         )

@@ -166,8 +166,6 @@ class CrowdSimulation:
         self._positions, self._velocities = world.read_state_complex()
         self._command = np.zeros(self.num_robots, dtype=np.complex128)
         self._forces = np.zeros(world.num_rows, dtype=np.complex128)
-        horizon = cfg.physics_dt * (cfg.physics_substeps // cfg.force_updates)
-        self._force_scale = world.masses[self.num_robots :] / horizon
         self.history = HistoryBuffer(cfg.history_frames, num_humans)
         self.history.append(_xy(self._positions[self.num_robots :]), self._present)
         self._next_frame = cfg.frame_period
@@ -258,14 +256,14 @@ class CrowdSimulation:
         h = cfg.physics_dt
         substeps = cfg.physics_substeps // cfg.force_updates
         horizon = h * substeps
-        forces = self._forces
+        forces, human_forces = self._forces, self._forces[r:]
+        force_scale = cfg.human_mass / horizon
         for _ in range(cfg.force_updates):
-            state = AgentState(world.time, self._positions, self._velocities, r)
-            targets = behavior.target_velocities(state, horizon)
-            human_forces = (targets - self._velocities[r:]) * self._force_scale
+            behavior.write_forces(
+                world.time, self._positions, self._velocities, r, horizon, force_scale, human_forces
+            )
             if any_kinematic:
                 human_forces[kinematic] = 0.0
-            forces[r:] = human_forces
             for _ in range(substeps):
                 velocities = self._velocities
                 velocities[:r] = command
@@ -279,7 +277,8 @@ class CrowdSimulation:
                     self._update_presence()
                 if self._next_frame <= world.time + _TIME_EPS_S:
                     self._record_frames(previous, world.time - h, world.time)
-        if not math.isfinite(abs(self._positions.sum()) + abs(self._velocities.sum())):
+        # NaN/inf in a velocity reaches the positions within a sub-step, so positions suffice.
+        if not math.isfinite(abs(self._positions.sum())):
             self._raise_non_finite()
         self._cache.clear()
         return world.pop_collisions()
@@ -318,8 +317,8 @@ class CrowdSimulation:
         if "humans" not in self._cache:
             r = self.num_robots
             self._cache["humans"] = HumanStates(
-                positions=_xy(self._positions[r:]),
-                velocities=_xy(self._velocities[r:]),
+                positions=self._positions[r:].copy().view(np.float64).reshape(-1, 2),
+                velocities=self._velocities[r:].copy().view(np.float64).reshape(-1, 2),
                 radii=self._human_radii,
                 present=self._present.copy(),
                 goals=self._behavior_goals(),
@@ -330,7 +329,9 @@ class CrowdSimulation:
         goals = getattr(self._behavior, "goals", None)
         if goals is None:
             return np.zeros((self._behavior.num_humans, 2))
-        return _xy(np.asarray(goals))
+        return (
+            np.ascontiguousarray(goals, dtype=np.complex128).copy().view(np.float64).reshape(-1, 2)
+        )
 
     @property
     def robots(self) -> RobotStates:
@@ -338,8 +339,8 @@ class CrowdSimulation:
         if "robots" not in self._cache:
             r = self.num_robots
             self._cache["robots"] = RobotStates(
-                positions=_xy(self._positions[:r]),
-                velocities=_xy(self._velocities[:r]),
+                positions=self._positions[:r].copy().view(np.float64).reshape(-1, 2),
+                velocities=self._velocities[:r].copy().view(np.float64).reshape(-1, 2),
                 radii=self._robot_radii,
                 goals=self._robot_goals,
             )

@@ -28,6 +28,7 @@ from crowdnav_geo.crowd.social_force_numba import (
     NUM_PARAMS,
     P_COS_FOV,
     P_CUTOFF,
+    P_FORCE_SCALE,
     P_HORIZON,
     P_INV_RANGE,
     P_INV_TAU,
@@ -205,10 +206,14 @@ class SocialForceModel:
         sources: np.ndarray,
         source_velocities: np.ndarray,
         source_strength: np.ndarray,
+        force_scale: float = 0.0,
+        out: np.ndarray | None = None,
     ) -> np.ndarray:
         """Velocity ``complex [N]`` m/s after ``horizon`` s of constant social force, speed-capped.
 
-        Arguments as in :meth:`accelerations`, plus ``max_speeds [N]`` m/s.
+        Arguments as in :meth:`accelerations`, plus ``max_speeds [N]`` m/s. With ``force_scale``
+        (mass / horizon, kg/s) it returns instead the force [N] that reaches that velocity; ``out``
+        (complex ``[N]``) receives the result if given.
         """
         if self.kernel is not None:
             return self._run_kernel(
@@ -221,6 +226,8 @@ class SocialForceModel:
                 source_velocities,
                 source_strength,
                 horizon,
+                force_scale,
+                out,
             )
         acc = self.accelerations(
             positions,
@@ -231,7 +238,53 @@ class SocialForceModel:
             source_velocities,
             source_strength,
         )
-        return cap_speed(velocities + acc * horizon, max_speeds)
+        result = cap_speed(velocities + acc * horizon, max_speeds)
+        if force_scale > 0.0:
+            result = (result - velocities) * force_scale
+        if out is None:
+            return result
+        out[:] = result
+        return out
+
+    def forces_into(
+        self,
+        horizon: float,
+        force_scale: float,
+        positions: np.ndarray,
+        velocities: np.ndarray,
+        targets: np.ndarray,
+        desired_speeds: np.ndarray,
+        max_speeds: np.ndarray,
+        sources: np.ndarray,
+        source_velocities: np.ndarray,
+        source_strength: np.ndarray,
+        out: np.ndarray,
+    ) -> None:
+        """Force ``force_scale * (v_after - v)`` [N] into ``out`` with the numba kernel.
+
+        Arguments as in :meth:`velocities_after`; ``force_scale`` is mass / horizon [kg/s].
+        """
+        assert self.kernel is not None
+        params = self._params
+        params[P_HORIZON] = horizon
+        params[P_FORCE_SCALE] = force_scale
+        self.kernel(
+            positions,
+            velocities,
+            targets,
+            desired_speeds,
+            max_speeds,
+            sources,
+            source_velocities,
+            source_strength,
+            self._contact,
+            self._valid,
+            self.wall_start,
+            self.wall_along,
+            self.wall_len_sq,
+            params,
+            out,
+        )
 
     def _run_kernel(
         self,
@@ -244,10 +297,14 @@ class SocialForceModel:
         source_velocities: np.ndarray,
         source_strength: np.ndarray,
         horizon: float,
+        force_scale: float = 0.0,
+        out: np.ndarray | None = None,
     ) -> np.ndarray:
         assert self.kernel is not None
-        out = np.empty(len(positions), dtype=np.complex128)
+        if out is None:
+            out = np.empty(len(positions), dtype=np.complex128)
         self._params[P_HORIZON] = horizon
+        self._params[P_FORCE_SCALE] = force_scale
         self.kernel(
             positions,
             velocities,

@@ -17,7 +17,8 @@ import numpy as np
 # Layout of the ``params`` vector passed to the kernel.
 P_INV_TAU, P_STRENGTH, P_INV_RANGE, P_STEP_TIME, P_COS_FOV, P_OUT_OF_VIEW = range(6)
 P_WALL_STRENGTH, P_WALL_INV_RANGE, P_WALL_THICKNESS, P_HORIZON, P_CUTOFF = range(6, 11)
-NUM_PARAMS = 11
+P_FORCE_SCALE = 11
+NUM_PARAMS = 12
 
 
 def _kernel(
@@ -40,12 +41,13 @@ def _kernel(
     """Accelerations into ``out`` (complex ``[N]``); arguments as in ``SocialForceModel``.
 
     With ``params[P_HORIZON] > 0`` it writes instead the velocity after that horizon, capped at
-    ``max_speeds``.
+    ``max_speeds``; with ``params[P_FORCE_SCALE] > 0`` as well, the force
+    ``scale * (v_capped - v)`` [N] (scale = mass / horizon) that reaches it.
     """
     inv_tau, strength, inv_range = params[0], params[1], params[2]
     step_time, cos_fov, out_of_view = params[3], params[4], params[5]
     wall_strength, wall_inv_range, wall_thickness = params[6], params[7], params[8]
-    horizon, cutoff = params[9], params[10]
+    horizon, cutoff, force_scale = params[9], params[10], params[11]
     for a in range(positions.shape[0]):
         px, py = positions[a].real, positions[a].imag
         tx, ty = targets[a].real - px, targets[a].imag - py
@@ -93,14 +95,17 @@ def _kernel(
             ax += magnitude * wx
             ay += magnitude * wy
         if horizon > 0.0:
-            vx += ax * horizon
-            vy += ay * horizon
-            speed = math.sqrt(vx * vx + vy * vy)
+            wx = vx + ax * horizon
+            wy = vy + ay * horizon
+            speed = math.sqrt(wx * wx + wy * wy)
             if speed > max_speeds[a]:
                 scale = max_speeds[a] / speed
-                vx *= scale
-                vy *= scale
-            out[a] = complex(vx, vy)
+                wx *= scale
+                wy *= scale
+            if force_scale > 0.0:
+                out[a] = complex((wx - vx) * force_scale, (wy - vy) * force_scale)
+            else:
+                out[a] = complex(wx, wy)
         else:
             out[a] = complex(ax, ay)
 

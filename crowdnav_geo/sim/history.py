@@ -21,8 +21,10 @@ class HistoryBuffer:
             raise ValueError(f"history capacity must be >= 1, got {capacity}")
         self.capacity = capacity
         self.num_agents = num_agents
-        self._positions = np.zeros((capacity, num_agents, 2))
-        self._present = np.zeros((capacity, num_agents), dtype=bool)
+        # Every frame is written twice, at slot k and k + capacity, so that the newest n frames
+        # are always one contiguous slice and last(n) is a single copy.
+        self._positions = np.zeros((2 * capacity, num_agents, 2))
+        self._present = np.zeros((2 * capacity, num_agents), dtype=bool)
         self._count = 0  # frames appended since the last clear
 
     def clear(self) -> None:
@@ -37,7 +39,9 @@ class HistoryBuffer:
         """Add one frame: ``positions [agents, 2]`` m and ``present bool [agents]``."""
         slot = self._count % self.capacity
         self._positions[slot] = positions
+        self._positions[slot + self.capacity] = positions
         self._present[slot] = present
+        self._present[slot + self.capacity] = present
         self._count += 1
 
     def last(self, frames: int) -> tuple[np.ndarray, np.ndarray]:
@@ -53,11 +57,15 @@ class HistoryBuffer:
         """
         if not 1 <= frames <= self.capacity:
             raise ValueError(f"frames must be in [1, {self.capacity}], got {frames}")
-        ages = np.arange(frames - 1, -1, -1)  # frames-1 .. 0 frames ago
-        index = self._count - 1 - ages
-        valid = index >= 0
-        slots = np.where(valid, index, 0) % self.capacity
-        positions = self._positions[slots]
-        present = self._present[slots] & valid[:, None]
-        positions[~valid] = 0.0
+        count = self._count
+        if count >= frames:
+            end = (count - 1) % self.capacity + 1 + self.capacity  # one past the newest copy
+            return self._positions[end - frames : end].copy(), self._present[
+                end - frames : end
+            ].copy()
+        positions = np.zeros((frames, self.num_agents, 2))
+        present = np.zeros((frames, self.num_agents), dtype=bool)
+        if count:
+            positions[frames - count :] = self._positions[:count]
+            present[frames - count :] = self._present[:count]
         return positions, present

@@ -284,9 +284,25 @@ class World:
         self.time = self._substeps * self.physics_dt
 
     def advance(self, velocities: np.ndarray, forces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`substep` followed by :meth:`read_state_complex` (one call per sub-step)."""
-        self.substep(velocities, forces)
-        return self.read_state_complex()
+        """:meth:`substep` followed by :meth:`read_state_complex` (one call per sub-step).
+
+        The common case (agents first in pymunk's order, fast I/O available) runs with the
+        fewest Python operations, since at a handful of bodies they cost more than the physics.
+        """
+        io = self._io
+        if self._order_dirty or self._native_rows is not None or not io.fast:
+            self.substep(velocities, forces)
+            return self.read_state_complex()
+        out = self._write_array
+        n = self.num_rows
+        out[:n, 0] = velocities
+        out[:n, 1] = forces
+        io.write(self._write_buffer)
+        io.step(self.physics_dt)
+        self._substeps += 1
+        self.time = self._substeps * self.physics_dt
+        native = io.read(self._read_buffer)
+        return native[:n, 0].copy(), native[:n, 1].copy()
 
     @property
     def masses(self) -> np.ndarray:
@@ -357,8 +373,7 @@ class _BatchIO:
             self._read_array = read._float_arr
             self._write_array = write._float_arr
             self._write_count = write._float_arr.num
-            _ = (space._bodies_to_check, space._add_later, space._remove_later)
-            _ = (space._post_step_callbacks, space._locked)
+            _ = (space._bodies_to_check, space._locked)
             self.fast = True
         except (ImportError, AttributeError):  # pragma: no cover - another pymunk build
             self.fast = False
@@ -393,13 +408,9 @@ class _BatchIO:
     def step(self, dt: float) -> None:
         """``space.step(dt)``."""
         space = self.space
-        pending = (
-            space._bodies_to_check
-            or space._add_later
-            or space._remove_later
-            or space._post_step_callbacks
-        )
-        if not self.fast or pending:
+        # The world never adds or removes bodies inside callbacks, so only a changed body (mass,
+        # type) needs pymunk's own step, which validates it first.
+        if not self.fast or space._bodies_to_check:
             space.step(dt)
             return
         space._locked = True
