@@ -116,6 +116,7 @@ class ForecastConfig:
 
     name: str = "gnn"  # "gnn", "constant_velocity", "linear", "oracle" or "none"
     num_samples: int = 0  # > 0: also score best-of-K ADE/FDE with K samples (GNN only)
+    checkpoint: str | None = None  # gnn only: a weight file instead of the shipped deploy weights
 
     def __post_init__(self) -> None:
         if self.num_samples < 0:

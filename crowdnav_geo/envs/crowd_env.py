@@ -150,8 +150,8 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
         self._sim_key = key
 
     def _load_forecaster(self) -> None:
-        name = self.config.forecast.name
-        self._forecaster = None if name in ENV_FORECASTERS else library_forecaster(name)
+        name, checkpoint = self.config.forecast.name, self.config.forecast.checkpoint
+        self._forecaster = None if name in ENV_FORECASTERS else library_forecaster(name, checkpoint)
 
     # ------------------------------------------------------------------ gym API
     def reset(
@@ -202,10 +202,10 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
                     f"config.{key} fixes the {key} space and cannot change at reset; "
                     f"pass it to gym.make(..., config={{'{key}': ...}}) instead"
                 )
-        old_forecaster = self.config.forecast.name
+        old_forecaster = (self.config.forecast.name, self.config.forecast.checkpoint)
         self.config = update_env_config(self.config, overrides)
         self._build_sim()
-        if self.config.forecast.name != old_forecaster:
+        if (self.config.forecast.name, self.config.forecast.checkpoint) != old_forecaster:
             self._load_forecaster()
 
     def _begin_episode(self) -> None:

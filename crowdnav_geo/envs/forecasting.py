@@ -104,15 +104,23 @@ def fill_history(positions: np.ndarray, present: np.ndarray) -> tuple[np.ndarray
 
 
 @functools.lru_cache(maxsize=8)
-def library_forecaster(name: str) -> BatchForecaster:
-    """The forecaster ``name`` from :mod:`crowdnav_geo.forecast`, loaded once per process."""
+def library_forecaster(name: str, checkpoint: str | None = None) -> BatchForecaster:
+    """The forecaster ``name`` from :mod:`crowdnav_geo.forecast`, loaded once per process.
+
+    Args:
+        name: A registry name (``gnn``, ``constant_velocity``, ``linear``, ...).
+        checkpoint: For ``gnn``, a weight file instead of the shipped deploy weights.
+    """
     from crowdnav_geo import forecast
 
     available = list(forecast.available_forecasters())
     if name not in available:
         valid = sorted({*available, *ENV_FORECASTERS})
         raise ConfigError(f"forecast.name: unknown forecaster {name!r}; valid: {', '.join(valid)}")
-    forecaster = forecast.make_forecaster(name)
+    if checkpoint is not None and name != "gnn":
+        raise ConfigError(f"forecast.checkpoint is only for the gnn forecaster, not {name!r}")
+    kwargs = {} if checkpoint is None else {"checkpoint": checkpoint}
+    forecaster = forecast.make_forecaster(name, **kwargs)
     if "torch" in sys.modules:  # small networks run fastest on one thread, and CPUs are shared
         sys.modules["torch"].set_num_threads(1)
     return forecaster

@@ -104,8 +104,8 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
         self._crowd_config = apply_overrides(CrowdConfig(), crowd, where="config.crowd")
         self._make_sim = CrowdSimulation
         self.sim = CrowdSimulation(self._crowd_config)
-        name = self.config.forecast.name
-        self._forecaster = None if name in ENV_FORECASTERS else library_forecaster(name)
+        name, checkpoint = self.config.forecast.name, self.config.forecast.checkpoint
+        self._forecaster = None if name in ENV_FORECASTERS else library_forecaster(name, checkpoint)
         self._np_random, _ = seeding.np_random(None)
         self._renderer: Any = None
 

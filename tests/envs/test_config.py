@@ -74,3 +74,17 @@ def crowdnav_geo_root():
     from pathlib import Path
 
     return Path(__file__).resolve().parents[2]
+
+
+def test_gnn_checkpoint_option(tmp_path):
+    from crowdnav_geo.errors import CheckpointError
+    from crowdnav_geo.forecast.gnn_forecaster import deploy_weights_path
+
+    env = gym.make("CrowdGeo-v0", config={"forecast": {"checkpoint": str(deploy_weights_path())}})
+    obs, _ = env.reset(seed=0)
+    assert obs["forecast_mask"].sum() == 10
+    env.close()
+    with pytest.raises(CheckpointError, match="no_such"):
+        gym.make("CrowdGeo-v0", config={"forecast": {"checkpoint": str(tmp_path / "no_such.pt")}})
+    with pytest.raises(ConfigError, match="only for the gnn"):
+        gym.make("CrowdGeo-v0", config={"forecast": {"name": "linear", "checkpoint": "x.pt"}})
