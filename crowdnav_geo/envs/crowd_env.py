@@ -202,11 +202,18 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
                     f"config.{key} fixes the {key} space and cannot change at reset; "
                     f"pass it to gym.make(..., config={{'{key}': ...}}) instead"
                 )
-        old_forecaster = (self.config.forecast.name, self.config.forecast.checkpoint)
+        previous = self.config
         self.config = update_env_config(self.config, overrides)
-        self._build_sim()
-        if (self.config.forecast.name, self.config.forecast.checkpoint) != old_forecaster:
+        try:  # a bad crowd key or forecaster leaves the env as it was
+            self._build_sim()
+            new = (self.config.forecast.name, self.config.forecast.checkpoint)
+            if new != (previous.forecast.name, previous.forecast.checkpoint):
+                self._load_forecaster()
+        except Exception:
+            self.config = previous
+            self._build_sim()
             self._load_forecaster()
+            raise
 
     def _begin_episode(self) -> None:
         if self.config.scenario.startswith("replay"):
@@ -220,7 +227,6 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
             self.sim.step(np.zeros((1, 2)))  # the crowd walks, the robot waits; contacts ignored
         self._start_time = float(self.sim.time)
         self._steps = 0
-        self._frame_step = 0
         robot = self.sim.robots
         dx, dy = robot.goals[0] - robot.positions[0]
         self._heading = math.atan2(dy, dx)

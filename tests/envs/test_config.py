@@ -53,6 +53,10 @@ def test_reset_options_change_the_config_and_check_keys():
         env.reset(options={"config": {"time_limitt": 3}})
     with pytest.raises(ConfigError, match="observation"):
         env.reset(options={"config": {"observation": {"max_humans": 3}}})
+    with pytest.raises(ConfigError, match="bad_crowd_key"):
+        env.reset(options={"config": {"num_humans": 5, "crowd": {"bad_crowd_key": 1}}})
+    obs, _ = env.reset(seed=0)  # still usable, with the last good config
+    assert obs["human_mask"].sum() == 3
     env.close()
 
 
