@@ -155,13 +155,11 @@ class EnvConfig:
             raise ConfigError(f"dt must be > 0 s, got {self.dt}")
         if self.time_limit <= 0.0:
             raise ConfigError(f"time_limit must be > 0 s, got {self.time_limit}")
-        if (
-            self.warmup_time < 0.0
-            or abs(self.warmup_time / self.dt - round(self.warmup_time / self.dt)) > 1e-6
-        ):
+        frames = self.warmup_time / FORECAST_FRAME_PERIOD_S
+        if self.warmup_time < 0.0 or abs(frames - round(frames)) > 1e-6:
             raise ConfigError(
-                f"warmup_time must be >= 0 s and a multiple of dt = {self.dt} s, "
-                f"got {self.warmup_time}"
+                f"warmup_time must be >= 0 s and a multiple of the forecaster frame period "
+                f"{FORECAST_FRAME_PERIOD_S} s (so frames stay aligned), got {self.warmup_time}"
             )
         if self.goal_tolerance <= 0.0:
             raise ConfigError(f"goal_tolerance must be > 0 m, got {self.goal_tolerance}")

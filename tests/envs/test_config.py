@@ -92,3 +92,9 @@ def test_gnn_checkpoint_option(tmp_path):
         gym.make("CrowdGeo-v0", config={"forecast": {"checkpoint": str(tmp_path / "no_such.pt")}})
     with pytest.raises(ConfigError, match="only for the gnn"):
         gym.make("CrowdGeo-v0", config={"forecast": {"name": "linear", "checkpoint": "x.pt"}})
+
+
+def test_warmup_must_keep_frames_aligned():
+    with pytest.raises(ConfigError, match="warmup_time"):
+        make_env_config("circle_crossing", {"dt": 0.2, "warmup_time": 0.2})
+    assert make_env_config("circle_crossing", {"dt": 0.2, "warmup_time": 0.8}).warmup_time == 0.8
