@@ -242,6 +242,47 @@ def plot(
     plt.close(figure)
 
 
+def findings(data: dict, sims: dict) -> list[str]:
+    """Plain-language reading of the table (numbers filled in from this run)."""
+    d = summary(data["ETH/UCY (all 8)"])
+    c5, c20 = summary(sims["circle 5"]), summary(sims["circle 20"])
+    points = summary(sims["circle 20, HM95 points"])
+    long_step = summary(sims["circle 20, HM95 step 2 s"])
+    door = summary(sims["doorway 20"])
+    turns = [summary(v)["turn_deg_mean"] for k, v in sims.items() if "HM95" not in k]
+    return [
+        "## Findings",
+        "",
+        "- **Speed.** Walking speeds match: the mean of moving samples is"
+        f" {c5['moving_speed_mean']:.2f}"
+        f" (circle 5) and {c20['moving_speed_mean']:.2f} m/s (circle 20) against "
+        f"{d['moving_speed_mean']:.2f} m/s in ETH/UCY. The recordings have many more standing"
+        f" samples ({100 * d['standing_share']:.0f}% below 0.2 m/s, people waiting or talking)"
+        f" than the simulated crowds, whose pedestrians always have a goal"
+        f" ({100 * c20['standing_share']:.0f}-{100 * door['standing_share']:.0f}%).",
+        "- **Distance.** With body radii the social force keeps people farther apart than real"
+        f" ones: median nearest neighbour {c20['nearest_p50']:.2f} m (circle 20) vs"
+        f" {d['nearest_p50']:.2f} m, and {100 * c20['below_0p6_share']:.1f}% vs"
+        f" {100 * d['below_0p6_share']:.1f}% of samples"
+        " closer than 0.6 m. The recordings' close tail is mostly groups walking side by side,"
+        " which HM95 has no term for. HM95's original point pedestrians"
+        f" (`use_body_radii=False`) reproduce that share ({100 * points['below_0p6_share']:.0f}%)"
+        f" but only by pressing bodies into contact (5th percentile {points['nearest_p5']:.2f} m,"
+        " at the 0.6 m contact distance).",
+        f"- **Curvature.** Simulated paths turn far more: {min(turns):.0f}-{max(turns):.0f} deg per"
+        f" 0.4 s step against {d['turn_deg_mean']:.1f}, median curvature {c5['curvature_p50']:.2f}"
+        f"-{door['curvature_p50']:.2f} 1/m against {d['curvature_p50']:.2f}."
+        " Part of it is the scenarios (everybody crosses the centre; arrivals turn back with a new"
+        " goal; the doorway jams); part is the model's jostling in contact. The sparse circle-5"
+        " crowd is closest to the data (its curvature density overlays ETH/UCY's below 0.3 1/m).",
+        f"- **Ellipse step.** HM95's 2 s step in the elliptical potential gave more turning"
+        f" ({long_step['turn_deg_mean']:.0f} vs {c20['turn_deg_mean']:.0f} deg/step) and more close"
+        f" approaches ({100 * long_step['below_0p6_share']:.1f}% vs"
+        f" {100 * c20['below_0p6_share']:.1f}%) than the 0.4 s used by default.",
+        "",
+    ]
+
+
 def markdown(data: dict, sims: dict, forecasts: dict, elapsed: float) -> str:
     def row(name: str, s: dict[str, float]) -> str:
         return (
@@ -277,6 +318,7 @@ def markdown(data: dict, sims: dict, forecasts: dict, elapsed: float) -> str:
     lines += [row(name, summary(stats)) for name, stats in data.items()]
     lines += [row(f"sim: {name}", summary(stats)) for name, stats in sims.items()]
     lines += ["", "![distributions](crowd_realism.png)", ""]
+    lines += findings(data, sims)
     lines += ["## Forecasters on simulated crowds", ""]
     lines += [
         "ADE/FDE [m] over 12 frames (4.8 s) after 8 observed frames, on 20-frame windows of the",
@@ -292,6 +334,15 @@ def markdown(data: dict, sims: dict, forecasts: dict, elapsed: float) -> str:
             )
         else:
             lines.append(f"| {name} | {value} | | |")
+    cv, gnn = forecasts.get("constant_velocity"), forecasts.get("gnn")
+    if isinstance(cv, dict) and isinstance(gnn, dict):
+        better = "lower" if gnn["ade"] < cv["ade"] else "not lower"
+        lines += [
+            "",
+            "Both are far above typical ETH/UCY errors: simulated pedestrians reverse at their",
+            "goals and cross in the middle of the scene, which an extrapolation of 8 frames cannot",
+            f"foresee. The GNN's ADE is {better} than constant velocity's here.",
+        ]
     return "\n".join(lines) + "\n"
 
 

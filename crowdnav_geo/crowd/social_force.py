@@ -15,6 +15,13 @@ step, so people keep more room in front of someone walking than behind. ``f_ab =
 computed analytically. The anisotropic weight ``w`` is 1 when ``b`` is inside the field of view
 ``2 phi`` of ``a``'s desired direction and ``c`` otherwise (judged by the direction to ``b``,
 which for a standing ``b`` is exactly the direction of ``-f_ab``). Speeds are capped at ``v_max``.
+With ``use_body_radii`` (default) ``|r|`` is replaced by the gap between the two bodies' surfaces
+(HM95 treat people as points; with 0.3 m bodies that let them walk into each other).
+
+All pairs are evaluated at once: with numpy over ``[N, M]`` arrays (the reference), or in one
+compiled pass with numba (:mod:`~crowdnav_geo.crowd.social_force_numba`). Pairs farther apart than
+``|s| + interaction_cutoff`` are skipped (their force is below 5e-5 V0/sigma), which keeps 200
+pedestrians well under a millisecond per evaluation without a neighbour grid.
 """
 
 from __future__ import annotations

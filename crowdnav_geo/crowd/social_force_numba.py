@@ -8,6 +8,7 @@ crowds. :func:`load_kernel` returns None when numba is not installed; the caller
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable
 from functools import cache
 from typing import Any
@@ -117,11 +118,15 @@ def load_kernel() -> Callable[..., Any] | None:
         import numba
     except ImportError:
         return None
-    compiled: Callable[..., Any] = numba.njit(cache=True, nogil=True)(_kernel)
-    # Compile (or load from numba's disk cache) now, not in the middle of an episode.
-    one, ones, pair = np.zeros(1, np.complex128), np.ones(1), np.zeros((1, 1), bool)
-    # positions velocities targets speeds max_speeds sources source_vel strength contact valid
-    # wall_start wall_along wall_len_sq params out
-    args = (one, one, one, ones, ones, one, one, ones, ones, pair, one, one, ones)
-    compiled(*args, np.zeros(NUM_PARAMS), np.zeros(1, np.complex128))
+    try:
+        compiled: Callable[..., Any] = numba.njit(cache=True, nogil=True)(_kernel)
+        # Compile (or load from numba's disk cache) now, not in the middle of an episode.
+        one, ones, pair = np.zeros(1, np.complex128), np.ones(1), np.zeros((1, 1), bool)
+        # positions velocities targets speeds max_speeds sources source_vel strength contact
+        # valid wall_start wall_along wall_len_sq params out
+        args = (one, one, one, ones, ones, one, one, ones, ones, pair, one, one, ones)
+        compiled(*args, np.zeros(NUM_PARAMS), np.zeros(1, np.complex128))
+    except Exception as error:  # a numba that cannot compile here: fall back to numpy
+        warnings.warn(f"numba kernel unavailable ({error}); using numpy", stacklevel=2)
+        return None
     return compiled

@@ -106,3 +106,14 @@ def test_replay_is_deterministic(data_root):
             trail.append(np.concatenate([sim.humans.positions, sim.robots.positions]))
         runs.append(np.array(trail))
     np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_replay_lookahead_is_the_recording(data_root):
+    sim = CrowdSimulation({"scenario": "replay_hotel", "replay": {"start_time": 60.0}})
+    sim.reset(np.random.default_rng(0))
+    sim.step(np.zeros((1, 2)))
+    predicted = sim.lookahead(12)
+    for k in range(12):
+        sim.step(np.zeros((1, 2)))
+        present = sim.humans.present
+        np.testing.assert_allclose(predicted[k][present], sim.humans.positions[present], atol=1e-9)

@@ -27,6 +27,17 @@ def test_sim_imports_no_torch_or_pygame():
     assert out.stdout.strip() == ""
 
 
+def test_sim_and_crowd_sources_import_no_gym_torch_pygame():
+    import pathlib
+    import re
+
+    root = pathlib.Path(__file__).resolve().parents[2] / "crowdnav_geo"
+    pattern = re.compile(r"^\s*(import|from)\s+(gymnasium|gym|torch|pygame)\b", re.M)
+    for folder in ("sim", "crowd"):
+        for source in (root / folder).glob("*.py"):
+            assert not pattern.search(source.read_text()), source
+
+
 def _world(physics_dt: float = 0.2) -> World:
     world = World(physics_dt)
     world.add_walls(np.array([[[-5.0, -2.0], [5.0, -2.0]]]))
