@@ -60,3 +60,15 @@ def test_human_mode_draws_to_a_window():
     env.step(np.zeros(2, np.float32))  # human mode renders on every step
     assert env.render() is None
     env.close()
+
+
+def test_gymnasium_render_check():
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make(
+        "CrowdGeo-Doorway-v0",
+        render_mode="rgb_array",
+        config={"forecast": {"name": "constant_velocity"}},
+    )
+    check_env(env.unwrapped, skip_render_check=False)
+    env.close()
