@@ -25,6 +25,8 @@ from crowdnav_geo.envs.observation import (
     ObservationType,
     register_observation,
 )
+from crowdnav_geo.envs.process_vector_env import ProcessBatchedVectorEnv
+from crowdnav_geo.envs.vector_env import BatchedForecastVectorEnv
 from crowdnav_geo.envs.wrappers import FlattenCrowdObservation
 
 if TYPE_CHECKING:
@@ -43,6 +45,7 @@ __all__ = [
     "OBSERVATION_TYPES",
     "PRESETS",
     "ActionType",
+    "BatchedForecastVectorEnv",
     "CrowdGeoEnv",
     "CrowdObservation",
     "EnvConfig",
@@ -50,6 +53,7 @@ __all__ = [
     "FlattenCrowdObservation",
     "InvalidActionError",
     "ObservationType",
+    "ProcessBatchedVectorEnv",
     "aggregate_episodes",
     "env_config_from_file",
     "load_env_config",
