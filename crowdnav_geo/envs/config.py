@@ -17,7 +17,7 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from crowdnav_geo.config import apply_overrides
 from crowdnav_geo.errors import ConfigError
@@ -117,6 +117,9 @@ class ForecastConfig:
     name: str = "gnn"  # "gnn", "constant_velocity", "linear", "oracle" or "none"
     num_samples: int = 0  # > 0: also score best-of-K ADE/FDE with K samples (GNN only)
     checkpoint: str | None = None  # gnn only: a weight file instead of the shipped deploy weights
+    # frames before a pedestrian was first seen: "repeat" its first position (a standing start)
+    # or "extrapolate" its first observed velocity backwards
+    history_fill: Literal["repeat", "extrapolate"] = "repeat"
 
     def __post_init__(self) -> None:
         if self.num_samples < 0:

@@ -287,7 +287,11 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
         if self._forecaster is None:
             return None
         positions, present = self.sim.history.last(8)
-        return fill_history(np.asarray(positions), np.asarray(present, dtype=bool))
+        return fill_history(
+            np.asarray(positions),
+            np.asarray(present, dtype=bool),
+            self.config.forecast.history_fill,
+        )
 
     def _compute_forecast(self) -> HumanForecast:
         name = self.config.forecast.name

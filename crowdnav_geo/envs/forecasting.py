@@ -78,16 +78,21 @@ class BatchForecaster(Protocol):
         ...
 
 
-def fill_history(positions: np.ndarray, present: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def fill_history(
+    positions: np.ndarray, present: np.ndarray, mode: str = "repeat"
+) -> tuple[np.ndarray, np.ndarray]:
     """Fill the frames in which a pedestrian was absent, so every slot has 8 positions.
 
     Args:
         positions: [8, H, 2] absolute positions [m], oldest first (values where absent are ignored).
         present: bool [8, H].
+        mode: ``"repeat"`` (default): frames before a pedestrian's first known one repeat that
+            position (a standing start). ``"extrapolate"``: they continue its first observed
+            velocity backwards (from its first two known frames), as if it had walked in.
 
     Returns:
-        filled: float64 [8, H, 2]; frames before a pedestrian's first known one repeat that one,
-            later gaps repeat the last known position; slots absent in all 8 frames are zero.
+        filled: float64 [8, H, 2]; leading frames filled as ``mode`` says, later gaps repeat the
+            last known position; slots absent in all 8 frames are zero.
         mask: bool [H], pedestrians present at the current (last) frame.
     """
     frames, humans = present.shape
@@ -98,6 +103,17 @@ def fill_history(positions: np.ndarray, present: np.ndarray) -> tuple[np.ndarray
     first_seen = np.argmax(present, axis=0)
     source = np.where(last_seen < 0, first_seen[None, :], last_seen)
     filled = positions[source, np.arange(humans)[None, :]].astype(np.float64)
+    if mode == "extrapolate":
+        columns = np.arange(humans)
+        second = np.minimum(first_seen + 1, frames - 1)
+        known_two = present[second, columns] & (second > first_seen)
+        velocity = np.where(
+            known_two[:, None], positions[second, columns] - positions[first_seen, columns], 0.0
+        )  # [H, 2] per frame
+        lead = np.clip(first_seen[None, :] - frame_index, 0, None)  # frames before the first
+        filled -= lead[..., None] * velocity[None]
+    elif mode != "repeat":
+        raise ConfigError(f"forecast.history_fill: {mode!r} is not 'repeat' or 'extrapolate'")
     # slots never present in the window hold parked positions (possibly far away): zero them
     filled[:, ~present.any(axis=0)] = 0.0
     return filled, present[-1].copy()

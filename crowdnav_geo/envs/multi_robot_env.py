@@ -288,7 +288,11 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
         if name == "oracle":
             return oracle_forecast(np.asarray(self.sim.lookahead(PRED_FRAMES)), present)
         positions, history_present = self.sim.history.last(8)
-        history, mask = fill_history(np.asarray(positions), np.asarray(history_present, bool))
+        history, mask = fill_history(
+            np.asarray(positions),
+            np.asarray(history_present, bool),
+            self.config.forecast.history_fill,
+        )
         samples = self.config.forecast.num_samples
         assert self._forecaster is not None
         return predict_batch(

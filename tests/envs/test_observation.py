@@ -70,6 +70,10 @@ def test_fill_history_repeats_first_known_position():
     np.testing.assert_array_equal(filled[6:, 0], [[2, 2], [3, 3]])
     assert filled[3, 1, 0] == 2.0
     assert not filled[:, 2].any()
+    walked, _ = fill_history(positions, present, mode="extrapolate")
+    np.testing.assert_array_equal(walked[:, 0, 0], [-4, -3, -2, -1, 0, 1, 2, 3])
+    np.testing.assert_array_equal(walked[:, 1], filled[:, 1])  # inner gaps unchanged
+    assert not walked[:, 2].any()
     np.testing.assert_array_equal(mask, [True, True, False])
 
 
