@@ -15,11 +15,13 @@ Needs the ``bench`` extra (``pip install 'crowdnav-geo[bench]'``) for PySocialFo
 from __future__ import annotations
 
 import argparse
+import gc
 import logging
 import platform
 import statistics
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -52,8 +54,9 @@ def circle_size(num_humans: int) -> dict[str, float]:
 
 
 #: preset -> CrowdConfig timing overrides. "default": 0.1 s physics sub-steps, social force on
-#: every sub-step. "coarse": 0.2 s sub-steps, social force once per 0.4 s step like PySocialForce (faster,
-#: but fast head-on pairs can overlap or pass through each other; see crowd/simulation.py).
+#: every sub-step. "coarse": 0.2 s sub-steps, social force once per 0.4 s step like
+#: PySocialForce (faster, but fast head-on pairs can overlap or pass through each other; see
+#: crowd/simulation.py).
 PRESETS: dict[str, dict[str, int]] = {
     "default": {},
     "coarse": {"physics_substeps": 2, "force_updates": 1},
@@ -84,13 +87,27 @@ def initial_state(sim: CrowdSimulation) -> np.ndarray:
     ).astype(np.float64)
 
 
+def timed(function: Callable[[], None]) -> float:
+    """Seconds ``function`` takes, with the garbage collector paused as ``timeit`` does."""
+    gc.collect()
+    gc.disable()
+    try:
+        start = time.perf_counter()
+        function()
+        return time.perf_counter() - start
+    finally:
+        gc.enable()
+
+
 def time_ours(sim: CrowdSimulation, seed: int, steps: int) -> float:
     sim.reset(np.random.default_rng(seed))
     command = np.zeros((sim.num_robots, 2))
-    start = time.perf_counter()
-    for _ in range(steps):
-        sim.step(command)
-    return (time.perf_counter() - start) / steps
+
+    def run() -> None:
+        for _ in range(steps):
+            sim.step(command)
+
+    return timed(run) / steps
 
 
 def time_psf(state: np.ndarray, config_file: str, steps: int) -> float:
@@ -99,10 +116,12 @@ def time_psf(state: np.ndarray, config_file: str, steps: int) -> float:
     simulator = pysocialforce.Simulator(
         state.copy(), groups=None, obstacles=None, config_file=config_file
     )
-    start = time.perf_counter()
-    for _ in range(steps):
-        simulator.step_once()
-    return (time.perf_counter() - start) / steps
+
+    def run() -> None:
+        for _ in range(steps):
+            simulator.step_once()
+
+    return timed(run) / steps
 
 
 def speed_table(budget_s: float, backend: str) -> list[dict[str, float]]:
@@ -245,7 +264,7 @@ def main() -> None:
         "# Crowd simulation speed",
         "",
         f"`{' '.join(['python', 'benchmarks/sim_speed.py'])}`; social-force backend {backend}; "
-        f"{STEP_S} s steps; medians of alternating {RUN_STEPS}-step runs; numbers in "
+        f"{STEP_S} s steps; medians of alternating {RUN_STEPS}-step runs with the garbage collector paused; numbers in "
         f"`{args.json.name}`. Circle crossing (CrowdNav's 4 m radius up to 20 people, larger "
         "beyond), no robot, pedestrians stop at their goals, same spawns for both simulators.",
         "",
