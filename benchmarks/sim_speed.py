@@ -263,8 +263,8 @@ def main() -> None:
     lines = [
         "# Crowd simulation speed",
         "",
-        f"`{' '.join(['python', 'benchmarks/sim_speed.py'])}`; social-force backend {backend}; "
-        f"{STEP_S} s steps; medians of alternating {RUN_STEPS}-step runs with the garbage collector paused; numbers in "
+        f"`python benchmarks/sim_speed.py`; social-force backend {backend}; {STEP_S} s steps; "
+        f"medians of alternating {RUN_STEPS}-step runs, garbage collector paused; numbers in "
         f"`{args.json.name}`. Circle crossing (CrowdNav's 4 m radius up to 20 people, larger "
         "beyond), no robot, pedestrians stop at their goals, same spawns for both simulators.",
         "",
