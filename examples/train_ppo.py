@@ -26,6 +26,7 @@ def main() -> None:
     parser.add_argument("--forecaster", default="constant_velocity")
     parser.add_argument("--eval-episodes", type=int, default=20)
     parser.add_argument("--name", default="ppo_circle_cv")
+    parser.add_argument("--n-envs", type=int, default=1, help="sub-envs (forecasts batched)")
     args = parser.parse_args()
     config = {"num_humans": args.humans, "forecast": {"name": args.forecaster}}
     card = train_ppo(
@@ -36,6 +37,7 @@ def main() -> None:
         seed=args.seed,
         eval_episodes=args.eval_episodes,
         command="python " + " ".join(["examples/train_ppo.py", *sys.argv[1:]]),
+        n_envs=args.n_envs,
     )
     print(json.dumps(card["eval"], indent=2))
 

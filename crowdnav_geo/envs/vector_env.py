@@ -132,22 +132,24 @@ class BatchedForecastVectorEnv(VectorEnv[Any, Any, Any]):
     # ------------------------------------------------------------------ helpers
     def _forecast(self, indices: list[int]) -> None:
         """Forecast the sub-envs ``indices``: one batch per library forecaster."""
-        groups: dict[int, list[int]] = {}
-        for i in indices:
-            env = self.envs[i]
-            if env._forecaster is None:
-                env._apply_forecast(env._compute_forecast())
-            else:
-                groups.setdefault(id(env._forecaster), []).append(i)
-        for members in groups.values():
-            envs = [self.envs[i] for i in members]
-            requests = [env.forecast_request() for env in envs]
-            forecasts: list[HumanForecast] = CrowdGeoEnv.predict_forecasts(
-                envs,
-                [r for r in requests if r is not None],
-            )
-            for env, forecast in zip(envs, forecasts, strict=True):
-                env._apply_forecast(forecast)
+        forecast_envs([self.envs[i] for i in indices])
 
     def _stack(self, observations: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
         return {key: np.stack([obs[key] for obs in observations]) for key in self._keys}
+
+
+def forecast_envs(envs: list[CrowdGeoEnv]) -> None:
+    """Give each env its forecast for now, in one forward pass per library forecaster."""
+    groups: dict[int, list[CrowdGeoEnv]] = {}
+    for env in envs:
+        if env._forecaster is None:  # none / oracle: per env, no network
+            env._apply_forecast(env._compute_forecast())
+        else:
+            groups.setdefault(id(env._forecaster), []).append(env)
+    for members in groups.values():
+        requests = [env.forecast_request() for env in members]
+        forecasts: list[HumanForecast] = CrowdGeoEnv.predict_forecasts(
+            members, [r for r in requests if r is not None]
+        )
+        for env, forecast in zip(members, forecasts, strict=True):
+            env._apply_forecast(forecast)

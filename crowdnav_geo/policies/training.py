@@ -49,6 +49,7 @@ def train_ppo(
     seed: int = 0,
     eval_episodes: int = 20,
     command: str = "",
+    n_envs: int = 1,
 ) -> dict[str, Any]:
     """Train PPO (``MultiInputPolicy``) and write ``out_dir/model.zip`` and ``out_dir/card.json``.
 
@@ -60,6 +61,8 @@ def train_ppo(
         seed: Seed of PPO, the env and the evaluation episodes (``seed + 10_000 + i``).
         eval_episodes: Episodes of the deterministic policy measured for the card.
         command: The command line that produced it, recorded in the card.
+        n_envs: Parallel sub-envs; above 1 their forecasts share one forward pass per step
+            (:class:`~crowdnav_geo.envs.sb3_vec_env.BatchedForecastDummyVecEnv`).
 
     Returns:
         The card.
@@ -69,7 +72,13 @@ def train_ppo(
 
     torch.set_num_threads(1)
     config = dict(config or {})
-    env = gym.make(env_id, config=config)
+    env: Any
+    if n_envs > 1:
+        from crowdnav_geo.envs.sb3_vec_env import BatchedForecastDummyVecEnv
+
+        env = BatchedForecastDummyVecEnv(n_envs, env_id=env_id, config=config)
+    else:
+        env = gym.make(env_id, config=config)
     model = PPO("MultiInputPolicy", env, seed=seed, device="cpu", verbose=0)
     start = time.perf_counter()
     model.learn(total_timesteps=total_timesteps)
@@ -87,6 +96,7 @@ def train_ppo(
         "algorithm": "PPO",
         "policy": "MultiInputPolicy",
         "seed": seed,
+        "n_envs": n_envs,
         "total_timesteps": total_timesteps,
         "train_seconds": train_seconds,
         "command": command,

@@ -117,3 +117,33 @@ def test_ppo_with_the_attention_extractor():
     )
     model.learn(total_timesteps=64)
     env.close()
+
+
+def test_sb3_batched_vec_env_matches_dummy_vec_env():
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from crowdnav_geo.envs.sb3_vec_env import BatchedForecastDummyVecEnv
+
+    config = {"num_humans": 4, "time_limit": 3.0}
+    batched = BatchedForecastDummyVecEnv(2, config=config)
+    plain = DummyVecEnv([lambda: gym.make("CrowdGeo-v0", config=config) for _ in range(2)])
+    batched.seed(5)
+    plain.seed(5)
+    obs_a, obs_b = batched.reset(), plain.reset()
+    rng = np.random.default_rng(0)
+    ended = 0
+    for _ in range(12):
+        for key in obs_a:
+            np.testing.assert_allclose(obs_a[key], obs_b[key], atol=1e-5)
+        act = rng.uniform(-1, 1, (2, 2)).astype(np.float32)
+        obs_a, rew_a, done_a, info_a = batched.step(act)
+        obs_b, rew_b, done_b, info_b = plain.step(act)
+        np.testing.assert_allclose(rew_a, rew_b, atol=1e-5)
+        np.testing.assert_array_equal(done_a, done_b)
+        for i in np.flatnonzero(done_a):
+            ended += 1
+            assert "terminal_observation" in info_a[i]
+            assert info_a[i]["TimeLimit.truncated"] == info_b[i]["TimeLimit.truncated"]
+    assert ended >= 2  # 3 s episodes: both envs reset at least once
+    batched.close()
+    plain.close()
