@@ -131,6 +131,13 @@ ROWS: tuple[TableRow, ...] = (
         "exp",
         paper=_paper((0.76, 1.36), (0.47, 0.83), (0.48, 0.88), (0.33, 0.52), (0.30, 0.48)),
     ),
+    TableRow(
+        "G1 view, K1 on positions (the paper's text)",
+        "view",
+        "inverse",
+        "positions",
+        paper=_paper((0.64, 1.09), (0.41, 0.63), (0.45, 0.85), (0.35, 0.59), (0.30, 0.50)),
+    ),
     TableRow("Constant velocity", forecaster="constant_velocity"),
     TableRow("Linear (least squares)", forecaster="linear"),
     TableRow("Ours: fov, K1", "fov", "inverse"),
