@@ -161,7 +161,8 @@ class CrowdSimulation:
         self._robot_radii = _read_only(np.full(self.num_robots, cfg.robot_radius))
         self._robot_goals = _read_only(self._robot_goals)
         self._kinematic = np.zeros(num_humans, dtype=bool)
-        self._apply_presence(behavior.present(0.0))
+        self._present = np.zeros(num_humans, dtype=bool)
+        self._apply_presence(behavior.present(0.0), previous=None)  # a new episode
         self._sync_kinematic()
         self._positions, self._velocities = world.read_state_complex()
         self._command = np.zeros(self.num_robots, dtype=np.complex128)
@@ -176,11 +177,10 @@ class CrowdSimulation:
             raise SimulationError("call reset(rng) before stepping the simulation")
         return self._world
 
-    def _apply_presence(self, present: np.ndarray) -> None:
-        """Park pedestrians that left and bring in those that entered."""
+    def _apply_presence(self, present: np.ndarray, previous: np.ndarray | None) -> None:
+        """Park pedestrians that left and bring in those that entered (``previous`` None: all)."""
         world = self._require_world()
         r = self.num_robots
-        previous = getattr(self, "_present", None)
         self._present = present.copy()
         if previous is None:
             changed_out = np.flatnonzero(~present)
@@ -199,7 +199,7 @@ class CrowdSimulation:
         world = self._require_world()
         present = self._behavior.present(world.time)
         if not np.array_equal(present, self._present):
-            self._apply_presence(present)
+            self._apply_presence(present, previous=self._present)
             self._sync_kinematic()
             self._positions, self._velocities = world.read_state_complex()
 

@@ -117,3 +117,15 @@ def test_replay_lookahead_is_the_recording(data_root):
         sim.step(np.zeros((1, 2)))
         present = sim.humans.present
         np.testing.assert_allclose(predicted[k][present], sim.humans.positions[present], atol=1e-9)
+
+
+def test_reset_between_windows_of_different_size(data_root):
+    sim = CrowdSimulation({"scenario": "replay_zara1", "replay": {"window": 30.0}})
+    sizes = set()
+    for seed in range(4):
+        sim.reset(np.random.default_rng(seed))
+        sizes.add(len(sim.humans.present))
+        for _ in range(3):
+            sim.step(np.zeros((1, 2)))
+        assert sim.humans.present.shape == sim.humans.positions.shape[:1]
+    assert len(sizes) > 1
