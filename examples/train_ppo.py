@@ -27,6 +27,7 @@ def main() -> None:
     parser.add_argument("--eval-episodes", type=int, default=20)
     parser.add_argument("--name", default="ppo_circle_cv")
     parser.add_argument("--n-envs", type=int, default=1, help="sub-envs (forecasts batched)")
+    parser.add_argument("--extractor", default=None, help="None or attention")
     args = parser.parse_args()
     config = {"num_humans": args.humans, "forecast": {"name": args.forecaster}}
     card = train_ppo(
@@ -38,6 +39,7 @@ def main() -> None:
         eval_episodes=args.eval_episodes,
         command="python " + " ".join(["examples/train_ppo.py", *sys.argv[1:]]),
         n_envs=args.n_envs,
+        extractor=args.extractor,
     )
     print(json.dumps(card["eval"], indent=2))
 

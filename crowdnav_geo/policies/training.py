@@ -50,6 +50,7 @@ def train_ppo(
     eval_episodes: int = 20,
     command: str = "",
     n_envs: int = 1,
+    extractor: str | None = None,
 ) -> dict[str, Any]:
     """Train PPO (``MultiInputPolicy``) and write ``out_dir/model.zip`` and ``out_dir/card.json``.
 
@@ -63,6 +64,8 @@ def train_ppo(
         command: The command line that produced it, recorded in the card.
         n_envs: Parallel sub-envs; above 1 their forecasts share one forward pass per step
             (:class:`~crowdnav_geo.envs.sb3_vec_env.BatchedForecastDummyVecEnv`).
+        extractor: None (SB3's default: flatten every key) or ``"attention"``
+            (:class:`~crowdnav_geo.policies.extractors.CrowdAttentionExtractor`).
 
     Returns:
         The card.
@@ -79,7 +82,16 @@ def train_ppo(
         env = BatchedForecastDummyVecEnv(n_envs, env_id=env_id, config=config)
     else:
         env = gym.make(env_id, config=config)
-    model = PPO("MultiInputPolicy", env, seed=seed, device="cpu", verbose=0)
+    policy_kwargs: dict[str, Any] = {}
+    if extractor == "attention":
+        from crowdnav_geo.policies.extractors import CrowdAttentionExtractor
+
+        policy_kwargs["features_extractor_class"] = CrowdAttentionExtractor
+    elif extractor is not None:
+        raise ValueError(f"unknown extractor {extractor!r}; valid: None, 'attention'")
+    model = PPO(
+        "MultiInputPolicy", env, seed=seed, device="cpu", verbose=0, policy_kwargs=policy_kwargs
+    )
     start = time.perf_counter()
     model.learn(total_timesteps=total_timesteps)
     train_seconds = time.perf_counter() - start
@@ -97,6 +109,7 @@ def train_ppo(
         "policy": "MultiInputPolicy",
         "seed": seed,
         "n_envs": n_envs,
+        "extractor": extractor,
         "total_timesteps": total_timesteps,
         "train_seconds": train_seconds,
         "command": command,
@@ -145,5 +158,10 @@ def load_agent(agent_dir: str | Path) -> tuple[Any, dict[str, Any]]:
     if "env_id" not in card:
         raise CheckpointError(f"{card_path}: no 'env_id' key")
     gym.spec(card["env_id"])
-    model = PPO.load(model_path, device="cpu")
+    custom = {}
+    if card.get("extractor") == "attention":  # the class must be importable to rebuild the policy
+        from crowdnav_geo.policies.extractors import CrowdAttentionExtractor
+
+        custom = {"policy_kwargs": {"features_extractor_class": CrowdAttentionExtractor}}
+    model = PPO.load(model_path, device="cpu", custom_objects=custom)
     return model, card
