@@ -148,21 +148,3 @@ def write_weights(path: str | os.PathLike[str], model: SocialSTGCNN, graph: Grap
     """Save ``model`` and its graph config atomically to ``path``."""
     with atomic_path(path) as tmp:
         torch.save(weights_payload(model, graph), tmp)
-
-
-def graph_from_dict(values: dict[str, Any]) -> GraphConfig:
-    """A :class:`GraphConfig` from a plain dict (unknown keys raise ConfigError)."""
-    return apply_overrides(GraphConfig(), values, where="graph")
-
-
-def network_from_dict(values: dict[str, Any]) -> NetworkConfig:
-    """A :class:`NetworkConfig` from a plain dict."""
-    return apply_overrides(NetworkConfig(), values, where="network")
-
-
-__all__ = [
-    "FORMAT",
-    "import_reference_state_dict",
-    "read_weights",
-    "write_weights",
-]
