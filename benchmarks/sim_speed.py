@@ -149,6 +149,7 @@ def speed_table(budget_s: float, backend: str) -> list[dict[str, float]]:
         row: dict[str, float] = {
             "humans": num_humans,
             "pysocialforce_steps_per_s": 1.0 / theirs_s,
+            "pysocialforce_best_steps_per_s": 1.0 / min(theirs),
             "runs": len(theirs),
         }
         for name in PRESETS:
@@ -156,6 +157,9 @@ def speed_table(budget_s: float, backend: str) -> list[dict[str, float]]:
             row[f"{name}_steps_per_s"] = 1.0 / ours_s
             row[f"{name}_us_per_step"] = ours_s * 1e6
             row[f"{name}_ratio"] = theirs_s / ours_s
+            # best-of-runs: the least disturbed run of each (a shared machine adds noise)
+            row[f"{name}_best_steps_per_s"] = 1.0 / min(ours[name])
+            row[f"{name}_best_ratio"] = min(theirs) / min(ours[name])
         robot = make_ours(num_humans, 1, backend, "default")
         row["default_with_robot_us_per_step"] = 1e6 * statistics.median(
             time_ours(robot, 0, RUN_STEPS) for _ in range(3)
@@ -273,13 +277,14 @@ def main() -> None:
         "  (faster; fast head-on pairs can overlap or pass through each other).",
         "",
         "| humans | ours, default (steps/s) | ours, coarse (steps/s) | PySocialForce (steps/s) "
-        "| ratio default | ratio coarse |",
-        "|---:|---:|---:|---:|---:|---:|",
+        "| ratio default | ratio coarse | best-run ratio default / coarse |",
+        "|---:|---:|---:|---:|---:|---:|---:|",
     ]
     lines += [
         f"| {r['humans']} | {r['default_steps_per_s']:,.0f} | {r['coarse_steps_per_s']:,.0f} "
         f"| {r['pysocialforce_steps_per_s']:,.0f} | {r['default_ratio']:.1f}x "
-        f"| {r['coarse_ratio']:.1f}x |"
+        f"| {r['coarse_ratio']:.1f}x | {r['default_best_ratio']:.1f}x / "
+        f"{r['coarse_best_ratio']:.1f}x |"
         for r in rows
     ]
     lines += [
