@@ -7,9 +7,10 @@ pedestrians where they are at any time. All arrays are complex ``x + 1j y``.
 
 from __future__ import annotations
 
+import copy
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, ClassVar, TypeVar
+from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
 import numpy as np
 
@@ -55,6 +56,8 @@ class HumanBehavior(ABC):
     name: ClassVar[str] = ""
     #: True if pedestrians may enter, leave or become kinematic during an episode.
     changes_presence: ClassVar[bool] = False
+    #: Attributes that ``update`` changes; saved and restored around a lookahead.
+    mutable_state: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, config: CrowdConfig) -> None:
         self.config = config
@@ -63,6 +66,15 @@ class HumanBehavior(ABC):
     @abstractmethod
     def reset(self, scenario: Scenario, layout: ScenarioLayout, rng: np.random.Generator) -> None:
         """Start an episode on ``layout`` (whose humans are already in the world)."""
+
+    def save_state(self) -> dict[str, Any]:
+        """Copies of the :attr:`mutable_state` attributes (for a lookahead)."""
+        return {name: copy.copy(getattr(self, name)) for name in self.mutable_state}
+
+    def restore_state(self, state: dict[str, Any]) -> None:
+        """Undo everything ``update`` changed since :meth:`save_state`."""
+        for name, value in state.items():
+            setattr(self, name, value)
 
     def kinematic(self) -> np.ndarray:
         """``bool [H]``: pedestrians that are kinematic bodies now (default: none)."""
@@ -260,6 +272,7 @@ class SocialForceBehavior(HumanBehavior):
     """
 
     name = "social_force"
+    mutable_state = ("goals", "desired_speeds")
 
     def reset(self, scenario: Scenario, layout: ScenarioLayout, rng: np.random.Generator) -> None:
         """Take goals from ``layout`` and draw desired speeds from ``rng``."""

@@ -142,6 +142,7 @@ class ReplayBehavior(HumanBehavior):
 
     name = "replay"
     changes_presence: ClassVar[bool] = True
+    mutable_state = ("reacting",)
 
     def reset(self, scenario: Scenario, layout: ScenarioLayout, rng: np.random.Generator) -> None:
         """Take the recording window chosen by the replay scenario."""
@@ -167,10 +168,6 @@ class ReplayBehavior(HumanBehavior):
             self._parked,
             np.zeros(self.num_humans, bool),
         )
-
-    def shared_objects(self) -> list[Any]:
-        """Large read-only data a lookahead copy may share."""
-        return [self.tracks, self.columns, self.scenario]
 
     def _recorded(self, time: float) -> tuple[np.ndarray, np.ndarray]:
         if time != self._at_time:

@@ -383,10 +383,10 @@ class CrowdSimulation:
     def lookahead(self, steps: int) -> np.ndarray:
         """Future pedestrian positions at the next ``steps`` history frames, from a copy.
 
-        The copy re-runs the behaviour on numpy state, without pymunk: robots keep their last
-        commanded velocity, pedestrians get the same goal changes (a copy of the random generator
-        is used, so the real simulation is untouched) but contacts are not resolved. Replayed
-        pedestrians follow their recording exactly.
+        The behaviour is re-run on a numpy copy of the state, without pymunk: robots keep their
+        last commanded velocity, pedestrians get the same goal changes (from a copy of the random
+        generator; the behaviour's own state is saved and restored, so the real simulation is
+        untouched) but contacts are not resolved. Replayed pedestrians follow their recording.
 
         Args:
             steps: Number of future frames (``config.frame_period`` apart, 12 for the forecaster).
@@ -395,52 +395,59 @@ class CrowdSimulation:
             ``[steps, H, 2]`` m; rows of absent pedestrians hold their parked position.
         """
         world = self._require_world()
+        behavior = self._behavior
+        saved = behavior.save_state()
+        rng = copy.deepcopy(self._rng)
+        try:
+            return self._run_lookahead(behavior, rng, steps, world.time)
+        finally:
+            behavior.restore_state(saved)
+
+    def _run_lookahead(
+        self, behavior: HumanBehavior, rng: np.random.Generator, steps: int, start: float
+    ) -> np.ndarray:
         cfg = self.config
         r = self.num_robots
-        behavior = copy.deepcopy(self._behavior, memo=self._shared_memo())
-        rng = copy.deepcopy(self._rng)
         positions, velocities = self._positions.copy(), self._velocities.copy()
-        time, next_frame = world.time, self._next_frame
+        command = self._command
         h = cfg.physics_dt
         substeps = cfg.physics_substeps // cfg.force_updates
         horizon = h * substeps
         out = np.zeros((steps, len(positions) - r, 2))
-        frame = 0
+        acceleration = np.zeros(len(positions) - r, dtype=np.complex128)
+        next_frame, frame, count = self._next_frame, 0, 0
         while frame < steps:
-            state = AgentState(time, positions, velocities, r)
-            behavior.update(state, rng)
+            time = start + count * h
+            behavior.update(AgentState(time, positions, velocities, r), rng)
             kinematic = behavior.kinematic()
+            any_kinematic = bool(kinematic.any())
             for _ in range(cfg.force_updates):
-                state = AgentState(time, positions, velocities, r)
-                acceleration = (
-                    behavior.target_velocities(state, horizon) - velocities[r:]
-                ) / horizon
-                acceleration[kinematic] = 0.0
+                time = start + count * h
+                # the force per unit mass, i.e. the acceleration held over the horizon
+                behavior.write_forces(
+                    time, positions, velocities, r, horizon, 1.0 / horizon, acceleration
+                )
+                if any_kinematic:
+                    acceleration[kinematic] = 0.0
                 for _ in range(substeps):
-                    previous = positions.copy()
-                    positions[:r] += self._command * h
+                    count += 1
+                    time = start + count * h
+                    records = next_frame <= time + _TIME_EPS_S
+                    previous = positions[r:].copy() if records else positions[r:]
+                    # pymunk's order: move with the current velocity, then apply the force
+                    positions[:r] += command * h
                     positions[r:] += velocities[r:] * h
-                    velocities[:r] = self._command
+                    velocities[:r] = command
                     velocities[r:] += acceleration * h
-                    if kinematic.any():
-                        ahead = behavior.kinematic_positions(time + h)
-                        moved = ahead[kinematic] - previous[r:][kinematic]
-                        positions[r:][kinematic] = ahead[kinematic]
-                        velocities[r:][kinematic] = moved / h
-                    time += h
-                    while frame < steps and next_frame <= time + _TIME_EPS_S:
+                    if any_kinematic:
+                        ahead = behavior.kinematic_positions(time)
+                        humans_p, humans_v = positions[r:], velocities[r:]
+                        humans_v[kinematic] = (ahead[kinematic] - humans_p[kinematic]) / h
+                        humans_p[kinematic] = ahead[kinematic]
+                    while records and frame < steps and next_frame <= time + _TIME_EPS_S:
                         alpha = (next_frame - (time - h)) / h
-                        now = previous[r:] + alpha * (positions[r:] - previous[r:])
+                        now = previous + alpha * (positions[r:] - previous)
                         out[frame] = _xy(now)
                         frame += 1
                         next_frame += cfg.frame_period
         return out
-
-    def _shared_memo(self) -> dict[int, Any]:
-        """Objects a lookahead copy may share with the live behaviour (read-only during it)."""
-        shared: list[Any] = [self.scenario, self.config]
-        crowd = getattr(self._behavior, "crowd", None)
-        if crowd is not None:
-            shared.append(crowd.model)
-        shared.extend(getattr(self._behavior, "shared_objects", lambda: [])())
-        return {id(obj): obj for obj in shared}
