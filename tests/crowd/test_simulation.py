@@ -296,3 +296,48 @@ def test_impossible_config_is_reported(overrides, match):
 def test_step_before_reset():
     with pytest.raises(SimulationError, match="reset"):
         CrowdSimulation().step(np.zeros((1, 2)))
+
+
+def test_corridor_walls_hold_everyone_inside():
+    sim = CrowdSimulation({"scenario": "corridor", "num_humans": 16})
+    sim.reset(np.random.default_rng(4))
+    half_width = sim.config.layout.corridor_width / 2
+    for _ in range(100):
+        sim.step(np.array([[0.8, 0.0]]))
+        inside = np.abs(sim.humans.positions[:, 1]) < half_width
+        assert inside.all()
+    assert len(sim.walls) == 2 and len(sim.walls[0]) == 2
+
+
+def test_circle_crossing_robot_follows_crowdnav_convention():
+    sim = CrowdSimulation({"num_humans": 5})
+    sim.reset(np.random.default_rng(0))
+    np.testing.assert_allclose(sim.robots.positions, [[0.0, -4.0]], atol=1e-12)
+    np.testing.assert_allclose(sim.robots.goals, [[0.0, 4.0]], atol=1e-12)
+    np.testing.assert_allclose(sim.humans.goals, -sim.layout.human_starts)
+    radius = np.linalg.norm(sim.layout.human_starts, axis=1)
+    assert (np.abs(radius - 4.0) <= 0.5 * np.sqrt(2) + 1e-9).all()
+
+
+def test_a_new_scenario_is_a_class_not_a_switch():
+    from crowdnav_geo.crowd import SCENARIOS, Scenario, register_scenario
+
+    @register_scenario
+    class TwoPeopleScenario(Scenario):
+        name = "test_two_people"
+
+        def generate(self, rng, num_humans, num_robots):
+            return ScenarioLayout(
+                human_starts=np.array([[-2.0, 0.0], [2.0, 0.5]]),
+                human_goals=np.array([[2.0, 0.0], [-2.0, 0.5]]),
+                robot_starts=np.zeros((num_robots, 2)) + [0.0, -3.0],
+                robot_goals=np.zeros((num_robots, 2)) + [0.0, 3.0],
+            )
+
+    try:
+        sim = CrowdSimulation({"scenario": "test_two_people"})
+        sim.reset(np.random.default_rng(0))
+        sim.step(np.zeros((1, 2)))
+        assert sim.humans.positions.shape == (2, 2)
+    finally:
+        SCENARIOS.pop("test_two_people")
