@@ -330,8 +330,8 @@ def test_a_new_scenario_is_a_class_not_a_switch():
             return ScenarioLayout(
                 human_starts=np.array([[-2.0, 0.0], [2.0, 0.5]]),
                 human_goals=np.array([[2.0, 0.0], [-2.0, 0.5]]),
-                robot_starts=np.zeros((num_robots, 2)) + [0.0, -3.0],
-                robot_goals=np.zeros((num_robots, 2)) + [0.0, 3.0],
+                robot_starts=np.tile([0.0, -3.0], (num_robots, 1)),
+                robot_goals=np.tile([0.0, 3.0], (num_robots, 1)),
             )
 
     try:
