@@ -250,6 +250,7 @@ def findings(data: dict, sims: dict) -> list[str]:
     long_step = summary(sims["circle 20, HM95 step 2 s"])
     door = summary(sims["doorway 20"])
     turns = [summary(v)["turn_deg_mean"] for k, v in sims.items() if "HM95" not in k]
+    standing = [100 * summary(v)["standing_share"] for k, v in sims.items() if "HM95" not in k]
     return [
         "## Findings",
         "",
@@ -259,7 +260,7 @@ def findings(data: dict, sims: dict) -> list[str]:
         f"{d['moving_speed_mean']:.2f} m/s in ETH/UCY. The recordings have many more standing"
         f" samples ({100 * d['standing_share']:.0f}% below 0.2 m/s, people waiting or talking)"
         f" than the simulated crowds, whose pedestrians always have a goal"
-        f" ({100 * c20['standing_share']:.0f}-{100 * door['standing_share']:.0f}%).",
+        f" ({min(standing):.0f}-{max(standing):.0f}%).",
         "- **Distance.** With body radii the social force keeps people farther apart than real"
         f" ones: median nearest neighbour {c20['nearest_p50']:.2f} m (circle 20) vs"
         f" {d['nearest_p50']:.2f} m, and {100 * c20['below_0p6_share']:.1f}% vs"
