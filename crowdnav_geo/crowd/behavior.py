@@ -293,7 +293,6 @@ class SocialForceBehavior(HumanBehavior):
         self._all = np.ones(self.num_humans, dtype=bool)
         self._sources = np.ones(num_robots + self.num_humans, dtype=bool)
         self.crowd.update_pairs(self._all, self._sources, None)
-        self._kernel = self.crowd.model.kernel
         self._plain_targets = type(scenario).steering_targets is Scenario.steering_targets
 
     def update(self, state: AgentState, rng: np.random.Generator) -> None:
@@ -313,7 +312,16 @@ class SocialForceBehavior(HumanBehavior):
 
     def target_velocities(self, state: AgentState, horizon: float) -> np.ndarray:
         """Social-force velocity of every pedestrian after ``horizon`` s."""
-        return self._social_force(state, horizon, 0.0, None)
+        positions, _ = state.humans
+        return self.crowd.velocities(
+            state,
+            self._targets(positions),
+            self._speeds(positions),
+            self.max_speeds,
+            self._all,
+            self._sources,
+            horizon,
+        )
 
     def write_forces(
         self,
@@ -326,52 +334,31 @@ class SocialForceBehavior(HumanBehavior):
         out: np.ndarray,
     ) -> None:
         """The social force itself, written by the kernel into ``out`` (see the base class)."""
-        if self._kernel is None:
-            state = AgentState(time, positions, velocities, num_robots)
-            self._social_force(state, horizon, force_scale, out)
-            return
-        # Fast path (numba): one call straight into the compiled kernel, which at a few
-        # pedestrians costs less than the Python calls around it.
+        # One call straight into the model: at a few pedestrians the Python layers around the
+        # compiled kernel cost more than the kernel.
         humans = positions[num_robots:]
-        speeds = self.desired_speeds
-        if not self.config.new_goal_on_arrival:  # slow down to stand at the goal
-            speeds = speeds * np.minimum(np.abs(self.goals - humans) * (1 / ARRIVAL_SLOWDOWN_M), 1)
-        targets = (
-            self.goals
-            if self._plain_targets
-            else self.scenario.steering_targets(humans, self.goals)
-        )
-        self.crowd.model.forces_into(
+        self.crowd.model.velocities_after(
             horizon,
-            force_scale,
             humans,
             velocities[num_robots:],
-            targets,
-            speeds,
+            self._targets(humans),
+            self._speeds(humans),
             self.max_speeds,
             positions,
             velocities,
             self.crowd.strength,
+            force_scale,
             out,
         )
 
-    def _social_force(
-        self, state: AgentState, horizon: float, force_scale: float, out: np.ndarray | None
-    ) -> np.ndarray:
-        positions, _ = state.humans
-        targets = self.scenario.steering_targets(positions, self.goals)
-        speeds = self.desired_speeds
-        if not self.config.new_goal_on_arrival:  # slow down to stand at the goal
-            closeness = np.abs(self.goals - positions) * (1.0 / ARRIVAL_SLOWDOWN_M)
-            speeds = speeds * np.minimum(closeness, 1.0)
-        return self.crowd.velocities(
-            state,
-            targets,
-            speeds,
-            self.max_speeds,
-            self._all,
-            self._sources,
-            horizon,
-            force_scale=force_scale,
-            out=out,
-        )
+    def _targets(self, positions: np.ndarray) -> np.ndarray:
+        if self._plain_targets:
+            return self.goals
+        return self.scenario.steering_targets(positions, self.goals)
+
+    def _speeds(self, positions: np.ndarray) -> np.ndarray:
+        if self.config.new_goal_on_arrival:
+            return self.desired_speeds
+        # slow down to stand at the goal
+        closeness = np.abs(self.goals - positions) * (1.0 / ARRIVAL_SLOWDOWN_M)
+        return self.desired_speeds * np.minimum(closeness, 1.0)

@@ -253,46 +253,6 @@ class SocialForceModel:
         out[:] = result
         return out
 
-    def forces_into(
-        self,
-        horizon: float,
-        force_scale: float,
-        positions: np.ndarray,
-        velocities: np.ndarray,
-        targets: np.ndarray,
-        desired_speeds: np.ndarray,
-        max_speeds: np.ndarray,
-        sources: np.ndarray,
-        source_velocities: np.ndarray,
-        source_strength: np.ndarray,
-        out: np.ndarray,
-    ) -> None:
-        """Force ``force_scale * (v_after - v)`` [N] into ``out`` with the numba kernel.
-
-        Arguments as in :meth:`velocities_after`; ``force_scale`` is mass / horizon [kg/s].
-        """
-        assert self.kernel is not None
-        params = self._params
-        params[P_HORIZON] = horizon
-        params[P_FORCE_SCALE] = force_scale
-        self.kernel(
-            positions,
-            velocities,
-            targets,
-            desired_speeds,
-            max_speeds,
-            sources,
-            source_velocities,
-            source_strength,
-            self._contact,
-            self._valid,
-            self.wall_start,
-            self.wall_along,
-            self.wall_len_sq,
-            params,
-            out,
-        )
-
     def _run_kernel(
         self,
         positions: np.ndarray,
