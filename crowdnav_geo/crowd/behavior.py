@@ -182,17 +182,11 @@ class SocialForceCrowd:
         factor = config.social_force.robot_strength_factor if config.robot_visible else 0.0
         self.robot_strength = np.full(num_robots, factor)
         self._pairs_key = b""
-        self._last_active: np.ndarray | None = None
-        self._last_sources: np.ndarray | None = None
 
     def update_pairs(
         self, active: np.ndarray, sources_present: np.ndarray, robots_only: np.ndarray | None
     ) -> None:
         """Tell the model which pairs interact (humans are sources after the robots)."""
-        if active is self._last_active and sources_present is self._last_sources:
-            return  # the social-force crowd passes the same arrays every time
-        self._last_active = active if robots_only is None else None
-        self._last_sources = sources_present
         key = active.tobytes() + sources_present.tobytes()
         if robots_only is not None:
             key += robots_only.tobytes()
