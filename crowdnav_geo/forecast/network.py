@@ -7,8 +7,9 @@ match the reference checkpoint keys (``st_gcns.0.gcn.conv``, ``tpcnns.0``, ``tpc
 ``prelus.0``...); the reference's never-called ``tpcnns[4]`` / ``prelus[4]`` are not built.
 
 Batched inputs are padded along the pedestrian axis; the TXP-CNN's 3x3 kernels slide across that
-axis, so every layer's output is multiplied by the pedestrian mask to keep padding at exactly 0,
-which makes a batched forward equal to per-window forwards.
+axis, so every TXP-CNN layer's output is multiplied by the pedestrian mask (and the ST-GCN block's
+BatchNorms zero it) to keep padding at exactly 0, which makes a batched forward equal to
+per-window forwards.
 """
 
 from __future__ import annotations
@@ -105,11 +106,12 @@ class STGCNBlock(nn.Module):
         """X [N, 2, T, V] -> [N, 5, T, V]; ``valid`` float [N, 1, 1, V]."""
         norm_in, act, temporal, norm_out = self.tcn
         res_conv, res_norm = self.residual
-        residual = res_norm(res_conv(x) * valid, valid)
-        h = self.gcn(x, adjacency) * valid
-        h = act(norm_in(h, valid))
-        h = norm_out(temporal(h) * valid, valid)
-        return self.prelu(h + residual) * valid
+        # Masked BatchNorm ignores and zeroes padding, A has zero rows for padding and
+        # PReLU(0) = 0, so nothing else in the block needs an explicit mask.
+        residual = res_norm(res_conv(x), valid)
+        h = act(norm_in(self.gcn(x, adjacency), valid))
+        h = norm_out(temporal(h), valid)
+        return self.prelu(h + residual)
 
 
 class SocialSTGCNN(nn.Module):
