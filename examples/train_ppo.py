@@ -28,8 +28,13 @@ def main() -> None:
     parser.add_argument("--name", default="ppo_circle_cv")
     parser.add_argument("--n-envs", type=int, default=1, help="sub-envs (forecasts batched)")
     parser.add_argument("--extractor", default=None, help="None or attention")
+    parser.add_argument(
+        "--reward", default="{}", help='reward weights as JSON, e.g. {"collision": 5}'
+    )
     args = parser.parse_args()
     config = {"num_humans": args.humans, "forecast": {"name": args.forecaster}}
+    if json.loads(args.reward):
+        config["reward"] = json.loads(args.reward)
     card = train_ppo(
         AGENTS / args.name,
         env_id=args.env,
