@@ -93,14 +93,18 @@ class RewardConfig:
       position lies inside the human's disc at its predicted position (CrowdNav++'s prediction
       penalty); 0 without intrusion.
     - ``time``: -1 every step.
+
+    The default weights are the ones PPO learned with (agents/ppo_circle5_gnn_attention: 85 %
+    success after 200k steps); with CrowdNav++-like ones (collision 20, progress 2, time 0.01)
+    PPO learned to stand still (0 % success, 95-100 % timeouts after 100k-200k steps).
     """
 
     success: float = 10.0
-    collision: float = 20.0
+    collision: float = 5.0
     discomfort: float = 10.0
-    progress: float = 2.0
+    progress: float = 4.0
     intrusion: float = 5.0
-    time: float = 0.01
+    time: float = 0.05
     discomfort_distance: float = 0.2  # [m] surface-to-surface clearance that counts as discomfort
 
     def __post_init__(self) -> None:

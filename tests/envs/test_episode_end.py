@@ -68,7 +68,9 @@ def test_pedestrian_on_the_path_is_hit_at_the_known_step():
     assert info["collision_kind"] == "robot-human"
     assert info["rewards"]["collision"] == -1.0
     assert info["episode_metrics"]["collision"]
-    assert reward < -10.0
+    weights = env.unwrapped.config.reward
+    expected = sum(getattr(weights, name) * value for name, value in info["rewards"].items())
+    assert reward == pytest.approx(expected) and reward < 0.0
     env.close()
 
 
