@@ -171,11 +171,15 @@ def predict_batch(
     batch = len(histories)
     sizes = [h.shape[1] for h in histories]
     width = max(sizes, default=0)
-    history = np.zeros((batch, OBS_FRAMES, width, 2), dtype=np.float32)
-    mask = np.zeros((batch, width), dtype=bool)
-    for i, (h, m) in enumerate(zip(histories, masks, strict=True)):
-        history[i, :, : sizes[i]] = h
-        mask[i, : sizes[i]] = m
+    if batch == 1:  # one env: no padding needed
+        history = np.asarray(histories[0], dtype=np.float32)[None]
+        mask = np.asarray(masks[0], dtype=bool)[None]
+    else:
+        history = np.zeros((batch, OBS_FRAMES, width, 2), dtype=np.float32)
+        mask = np.zeros((batch, width), dtype=bool)
+        for i, (h, m) in enumerate(zip(histories, masks, strict=True)):
+            history[i, :, : sizes[i]] = h
+            mask[i, : sizes[i]] = m
     forecast = forecaster.predict(history, mask)
     mean = np.asarray(forecast.mean, dtype=np.float64)
     cov = np.asarray(forecast.cov, dtype=np.float64)  # sigma and rho from cov in one pass

@@ -22,13 +22,13 @@ def intrusion_term(state: CrowdState, forecast: HumanForecast) -> float:
     """
     if not forecast.mask.any():
         return 0.0
-    offsets = forecast.mean[:, forecast.mask] - state.robot_position  # [12, M, 2]
-    limit = state.human_radii[forecast.mask] + state.robot_radius
-    inside = np.einsum("kmi,kmi->km", offsets, offsets) < limit * limit
-    steps = np.flatnonzero(inside.any(axis=1))
-    if steps.size == 0:
+    offsets = forecast.mean - state.robot_position  # [12, H, 2]; masked slots are far away below
+    limit = np.where(forecast.mask, state.human_radii + state.robot_radius, -1.0)
+    inside = np.einsum("khi,khi->kh", offsets, offsets) < limit * np.abs(limit)  # [12, H]
+    per_step = inside.any(axis=1)
+    if not per_step.any():
         return 0.0
-    return -(0.5 ** (int(steps[0]) + 1))
+    return -(0.5 ** (int(np.argmax(per_step)) + 1))
 
 
 def reward_terms(

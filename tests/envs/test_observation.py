@@ -164,3 +164,18 @@ def test_warmup_fills_the_forecaster_history():
     _, _, _, _, info = env.step(np.zeros(2, np.float32))
     assert info["time"] == pytest.approx(0.4)
     env.close()
+
+
+def test_intrusion_term_takes_the_earliest_intruded_step():
+    from crowdnav_geo.envs.reward import intrusion_term
+
+    state = make_state([[3, 1], [1, 4]])  # robot at (1, 1), radius 0.3; humans radius 0.3
+    forecast = HumanForecast.empty(2)
+    forecast.mean[:] = state.human_positions[None]
+    forecast.mask[:] = True
+    assert intrusion_term(state, forecast) == 0.0
+    forecast.mean[2, 0] = [1.5, 1.0]  # 0.5 m < 0.6 m from the robot at k = 2 (1.2 s ahead)
+    forecast.mean[5, 1] = [1.0, 1.2]
+    assert intrusion_term(state, forecast) == -(0.5**3)
+    forecast.mask[0] = False  # only the later intrusion remains
+    assert intrusion_term(state, forecast) == -(0.5**6)
