@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
@@ -36,3 +37,7 @@ def save_gif(path: Any, frames: list[Any], fps: int = 10) -> None:
             duration=round(1000 / fps),
             loop=0,
         )
+    # atomic_path's temporary file is private (0600); a saved clip should be readable like any file
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, 0o666 & ~umask)
