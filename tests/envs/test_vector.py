@@ -80,3 +80,15 @@ def test_process_vector_env_matches_the_in_process_one():
     finally:
         local.close()
         remote.close()
+
+
+def test_batched_vector_env_reports_episode_metrics():
+    vec = BatchedForecastVectorEnv(2, config={**CONFIG, "time_limit": 1.2})
+    vec.reset(seed=0)
+    infos = {}
+    for step in range(3):
+        _, _, terminated, truncated, infos = vec.step(actions(step, 2))
+    assert (terminated | truncated).all()
+    assert infos["_episode_metrics"].all()
+    assert infos["episode_metrics"]["steps"].tolist() == [3, 3]
+    vec.close()

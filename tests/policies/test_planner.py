@@ -147,3 +147,20 @@ def test_sb3_batched_vec_env_matches_dummy_vec_env():
     assert ended >= 2  # 3 s episodes: both envs reset at least once
     batched.close()
     plain.close()
+
+
+def test_flattened_observation_trains_an_mlp_policy():
+    import torch
+    from stable_baselines3 import PPO
+
+    from crowdnav_geo.envs import FlattenCrowdObservation
+
+    torch.set_num_threads(1)
+    env = FlattenCrowdObservation(
+        gym.make("CrowdGeo-v0", config={"num_humans": 3, "forecast": {"name": "none"}})
+    )
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=64)
+    obs, _ = env.reset(seed=1)
+    assert env.action_space.contains(model.predict(obs, deterministic=True)[0])
+    env.close()
