@@ -34,11 +34,11 @@ class HumanForecast:
     """One forecast of every human slot of one environment.
 
     Attributes:
-        mean: float64 [12, H, 2] absolute predicted positions [m]; zero where ``mask`` is False.
-        sigma: float64 [12, H, 2] standard deviation in x and y [m].
-        rho: float64 [12, H] correlation of x and y.
+        mean: float [12, H, 2] absolute predicted positions [m]; zero where ``mask`` is False.
+        sigma: float [12, H, 2] standard deviation in x and y [m].
+        rho: float [12, H] correlation of x and y.
         mask: bool [H] which humans were forecast.
-        samples: float64 [S, 12, H, 2] sampled positions [m], or None when sampling is off.
+        samples: float [S, 12, H, 2] sampled positions [m], or None when sampling is off.
     """
 
     mean: np.ndarray
@@ -181,18 +181,19 @@ def predict_batch(
             history[i, :, : sizes[i]] = h
             mask[i, : sizes[i]] = m
     forecast = forecaster.predict(history, mask)
-    mean = np.asarray(forecast.mean, dtype=np.float64)
-    cov = np.asarray(forecast.cov, dtype=np.float64)  # sigma and rho from cov in one pass
+    mean = np.asarray(forecast.mean)  # float32 as the forecaster made it
+    cov = np.asarray(forecast.cov)  # sigma and rho from cov in one pass
     sigma = np.sqrt(np.maximum(np.stack([cov[..., 0, 0], cov[..., 1, 1]], axis=-1), 0.0))
     product = sigma[..., 0] * sigma[..., 1]
-    rho = np.where(product > 0.0, cov[..., 0, 1] / np.where(product > 0.0, product, 1.0), 0.0)
+    with np.errstate(invalid="ignore", over="ignore"):
+        rho = np.where(product > 0.0, cov[..., 0, 1] / np.where(product > 0.0, product, 1.0), 0.0)
     fmask = np.asarray(forecast.mask, dtype=bool)
     results = []
     for i, size in enumerate(sizes):
         samples = None
         if num_samples > 0 and rngs is not None:
             drawn = forecast.sample(num_samples, rngs[i])
-            samples = np.asarray(drawn, dtype=np.float64)[:, i, :, :size]
+            samples = np.asarray(drawn)[:, i, :, :size]
         results.append(
             HumanForecast(
                 mean=mean[i, :, :size],
