@@ -25,9 +25,11 @@ import numpy as np
 
 from crowdnav_geo.envs.config import FORECAST_FRAME_PERIOD_S, PRED_FRAMES
 from crowdnav_geo.envs.observation import point_segment_distance, unflatten
+from crowdnav_geo.policies.waypoints import waypoint
 
 WALL_THICKNESS_M = 0.05  # [m] radius of the simulation's wall segments
 FINE_STEPS = 4  # collision checks per forecast frame (every 0.1 s)
+WAYPOINT_MARGIN_M = 0.15  # [m] extra clearance of waypoint paths from walls
 
 
 @dataclass
@@ -145,7 +147,19 @@ class PredictivePlanner:
         ).mean(axis=1)
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        """The cheapest candidate action, ``float32 [2]`` in the unit disc."""
+        """The cheapest candidate action, ``float32 [2]`` in the unit disc.
+
+        With walls in the observation the cost aims at a visibility-graph waypoint (see
+        :mod:`crowdnav_geo.policies.waypoints`) instead of the goal when a wall blocks the way.
+        """
+        if "walls" in observation and observation["wall_mask"].any():
+            robot = observation["robot"]
+            segments = observation["walls"].reshape(-1, 2, 2)[observation["wall_mask"] > 0.5]
+            clearance = float(robot[4]) + WALL_THICKNESS_M + WAYPOINT_MARGIN_M
+            target = waypoint(robot[0:2], segments.astype(np.float64), clearance)
+            observation = dict(observation)
+            observation["robot"] = robot.copy()
+            observation["robot"][0:2] = target
         actions = self.candidates(observation)
         best = int(np.argmin(self.costs(observation, actions)))
         return actions[best].astype(np.float32)

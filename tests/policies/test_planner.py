@@ -164,3 +164,21 @@ def test_flattened_observation_trains_an_mlp_policy():
     obs, _ = env.reset(seed=1)
     assert env.action_space.contains(model.predict(obs, deterministic=True)[0])
     env.close()
+
+
+def test_waypoint_goes_through_the_door():
+    from crowdnav_geo.policies.waypoints import waypoint
+
+    # a wall at x = 1 m with a door between y = -0.8 and 0.8; the goal is behind the wall
+    walls = np.array([[[1.0, -5.0], [1.0, -0.8]], [[1.0, 0.8], [1.0, 5.0]]])
+    goal = np.array([3.0, 3.0])
+    point = waypoint(goal, walls, clearance=0.5)
+    assert abs(point[1]) < 0.8 and 0.3 < point[0] < 2.0  # at the door, not at the goal
+    np.testing.assert_array_equal(waypoint(np.array([0.5, 2.0]), walls, 0.5), [0.5, 2.0])
+
+
+def test_planner_crosses_an_empty_doorway():
+    env = gym.make("CrowdGeo-Doorway-v0", config={"num_humans": 0, "forecast": {"name": "none"}})
+    summary, _ = evaluate_planner(env, PredictivePlanner().act, episodes=4, seed=4)
+    assert summary["success_rate"] >= 0.75 and summary["collision_rate"] == 0.0
+    env.close()
