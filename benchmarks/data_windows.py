@@ -1,7 +1,10 @@
 """Time building the windows of all 5 leave-one-out splits x 3 parts, with peak memory.
 
 Side by side, in the same run, a per-window, per-pedestrian loop that follows the reference
-preprocessing's structure (without its graph building) on the test parts, for a ratio.
+preprocessing's structure (without its graph building) on the test parts, for a ratio. With the
+forecaster installed it also times windows + graphs (Social-STGCNN's complete graph, inverse kernel
+on displacements) for all 15 parts and for the eth training part, which the reference took 437 s
+to preprocess.
 
     python benchmarks/data_windows.py [--root DIR] [--out docs/results]
 """
@@ -56,6 +59,25 @@ def time_ours(root: str | None) -> tuple[float, float, dict[str, int]]:
     return seconds, peak / 2**20, counts
 
 
+def time_with_graphs(root: str | None) -> tuple[float, float]:
+    """Seconds for windows + graphs of all 15 parts, and of the eth training part alone."""
+    import torch
+
+    from crowdnav_geo.forecast.batches import WindowTensors
+    from crowdnav_geo.forecast.graphs import GraphConfig
+
+    torch.set_num_threads(1)
+    graph = GraphConfig()
+    start = time.perf_counter()
+    for scene in SCENES:
+        for part in SPLIT_PARTS:
+            WindowTensors.from_windows(load_windows(scene, part, root), graph)
+    all_s = time.perf_counter() - start
+    start = time.perf_counter()
+    WindowTensors.from_windows(load_windows("eth", "train", root), graph)
+    return all_s, time.perf_counter() - start
+
+
 def time_loop(root: str | None) -> tuple[float, float]:
     """Loop baseline vs ours on the five test parts only (the loop is slow)."""
     files = [recording_path(r, p, root) for s in SCENES for r, p in split_recordings(s, "test")]
@@ -78,8 +100,9 @@ def main() -> None:
     parser.add_argument("--out", default="docs/results")
     args = parser.parse_args()
     seconds, peak_mib, counts = time_ours(args.root)
+    rss_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # before torch loads
     loop_s, ours_test_s = time_loop(args.root)
-    rss_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    graphs_all_s, graphs_eth_s = time_with_graphs(args.root)
     result = {
         "all_15_parts_s": round(seconds, 3),
         "peak_traced_mib": round(peak_mib, 1),
@@ -89,6 +112,9 @@ def main() -> None:
         "test_parts_ours_s": round(ours_test_s, 3),
         "loop_over_ours": round(loop_s / ours_test_s, 1),
         "reference_eth_train_with_graphs_s": 437,
+        "all_15_parts_with_graphs_s": round(graphs_all_s, 3),
+        "eth_train_with_graphs_s": round(graphs_eth_s, 3),
+        "eth_train_reference_over_ours": round(437 / graphs_eth_s),
         "windows": counts,
     }
     table = "\n".join(
@@ -100,6 +126,9 @@ def main() -> None:
             f"(PAPER.md) | - | <= 10 s |",
             f"| windows, the 5 test parts | {ours_test_s:.2f} s | {loop_s:.2f} s "
             f"| {loop_s / ours_test_s:.0f}x | - |",
+            f"| windows + graphs, all 15 parts | {graphs_all_s:.2f} s | - | - | - |",
+            f"| windows + graphs, eth train | {graphs_eth_s:.2f} s | 437 s (reference, PAPER.md) "
+            f"| {437 / graphs_eth_s:.0f}x | - |",
         ]
     )
     print(table)
