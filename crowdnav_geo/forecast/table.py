@@ -69,6 +69,22 @@ PAPER_SOCIAL_STGCNN = _paper((0.64, 1.11), (0.49, 0.85), (0.44, 0.79), (0.34, 0.
 REFERENCE_MEASURED = _paper((0.73, 1.20), (0.41, 0.675), (0.49, 0.91), (0.33, 0.52), (0.30, 0.48))
 PAPER_AVERAGE = {"Social-STGCNN": (0.44, 0.75), "best": (0.43, 0.73)}
 
+#: The AVG column as the paper prints it (its rounding differs from the mean of its cells).
+PAPER_STATED_AVERAGE: dict[str, Pair] = {
+    "complete-inverse": (0.44, 0.75),
+    "view-inverse": (0.43, 0.73),
+    "view-inverse-positions": (0.43, 0.73),
+    "view_thresh-inverse": (0.44, 0.80),
+    "approach-inverse": (0.46, 0.75),
+    "approach_literal-inverse": (0.46, 0.75),
+    "view_approach-inverse": (0.44, 0.77),
+    "view-exp": (0.51, 0.88),
+    "view_thresh-exp": (0.47, 0.80),
+    "approach-exp": (0.47, 0.74),
+    "approach_literal-exp": (0.47, 0.74),
+    "view_approach-exp": (0.47, 0.81),
+}
+
 ROWS: tuple[TableRow, ...] = (
     TableRow("Social-STGCNN (complete, K1)", "complete", "inverse", paper=PAPER_SOCIAL_STGCNN),
     TableRow(
@@ -298,7 +314,8 @@ def collect_results(models_dir: str | os.PathLike[str]) -> dict[str, Any]:
                 "measured": measured,
                 "measured_average": _average(measured),
                 "paper": row.paper,
-                "paper_average": _average(row.paper) if row.paper else None,
+                "paper_average": PAPER_STATED_AVERAGE.get(row.key)
+                or (_average(row.paper) if row.paper else None),
                 "details": details,
             }
         )
