@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -68,11 +69,16 @@ def test_rotation_augmentation_and_random_batching_run() -> None:
     assert np.isfinite(result.best_val_loss)
 
 
-def test_bad_config_and_missing_tensorboard() -> None:
+def test_bad_config_and_missing_tensorboard(monkeypatch: pytest.MonkeyPatch) -> None:
     with pytest.raises(ConfigError, match="epochs"):
         TrainConfig(epochs=0)
-    try:
-        import torch.utils.tensorboard  # noqa: F401
-    except ImportError:
-        with pytest.raises(ConfigError, match="tensorboard"):
-            train(tiny(), TRAIN, VAL, progress=False, tensorboard_dir="/tmp/unused")
+    monkeypatch.setitem(sys.modules, "torch.utils.tensorboard", None)  # import now fails
+    with pytest.raises(ConfigError, match="tensorboard"):
+        train(tiny(), TRAIN, VAL, progress=False, tensorboard_dir="/tmp/unused")
+
+
+def test_tensorboard_logs_are_written(tmp_path: Path) -> None:
+    # The `tensorboard` extra is part of `.[all]`, which the README installs.
+    train(tiny(), TRAIN, VAL, progress=False, tensorboard_dir=tmp_path / "tb")
+    events = list((tmp_path / "tb").rglob("events.out.tfevents.*"))
+    assert events and events[0].stat().st_size > 0
