@@ -102,19 +102,26 @@ def forecast_from_steps(
         last_position: [*B, N, 2] last observed position [m].
         mask: bool [*B, N].
     """
+    everyone = bool(mask.all())  # the common case in the env: skip the masking passes
     keep = mask[..., None, :, None]
-    step_mean = np.where(keep, step_mean, 0.0).astype(np.float32)
-    step_cov = np.where(keep[..., None], step_cov, 0.0).astype(np.float32)
+    if everyone:
+        step_mean = step_mean.astype(np.float32, copy=False)
+        step_cov = step_cov.astype(np.float32, copy=False)
+        last_position = np.array(last_position, dtype=np.float32)  # a copy: often a view
+    else:
+        step_mean = np.where(keep, step_mean, 0.0).astype(np.float32)
+        step_cov = np.where(keep[..., None], step_cov, 0.0).astype(np.float32)
+        last_position = np.where(mask[..., None], last_position, 0.0).astype(np.float32)
     mean = np.cumsum(step_mean, axis=-3) + last_position[..., None, :, :]
-    mean = np.where(keep, mean, 0.0).astype(np.float32)
-    cov = np.cumsum(step_cov, axis=-4, dtype=np.float32)
+    if not everyone:
+        mean = np.where(keep, mean, 0.0)
     return Forecast(
-        mean=mean,
-        cov=cov,
+        mean=mean.astype(np.float32, copy=False),
+        cov=np.cumsum(step_cov, axis=-4, dtype=np.float32),
         mask=mask.astype(bool),
         step_mean=step_mean,
         step_cov=step_cov,
-        last_position=np.where(mask[..., None], last_position, 0.0).astype(np.float32),
+        last_position=last_position,
     )
 
 

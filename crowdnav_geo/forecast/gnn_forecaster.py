@@ -52,8 +52,9 @@ def predict_steps(
     Returns:
         ``(mu [B, 12, N, 2] m, sigma [B, 12, N, 2] m, rho [B, 12, N])``.
     """
-    adjacency = build_graphs(history, mask, graph)
-    nodes = step_displacements(history).permute(0, 3, 1, 2)
+    steps = step_displacements(history)
+    adjacency = build_graphs(history, mask, graph, steps)
+    nodes = steps.permute(0, 3, 1, 2)
     raw = model(nodes, adjacency, mask).permute(0, 2, 3, 1)
     return raw[..., 0:2], torch.exp(raw[..., 2:4]), torch.tanh(raw[..., 4])
 

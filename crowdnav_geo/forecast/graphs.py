@@ -253,18 +253,23 @@ def pairwise_distances(points: Tensor) -> Tensor:
     return torch.sqrt((diff * diff).sum(-1))
 
 
-def kernel_matrix(positions: Tensor, mask: Tensor, config: GraphConfig) -> Tensor:
+def kernel_matrix(
+    positions: Tensor, mask: Tensor, config: GraphConfig, steps: Tensor | None = None
+) -> Tensor:
     """Weighted adjacency K before normalisation.
 
     Args:
         positions: [B, T, P, 2] absolute positions [m].
         mask: bool [B, P] real (not padded) pedestrians.
         config: Graph, kernel and thresholds.
+        steps: [B, T, P, 2] ``step_displacements(positions)`` if the caller already has them.
 
     Returns:
         [B, T, P, P] edge weights; zero diagonal, zero rows/columns for padding.
     """
-    scene = SceneGeometry(positions, step_displacements(positions), config)
+    if steps is None:
+        steps = step_displacements(positions)
+    scene = SceneGeometry(positions, steps, config)
     on_steps = config.kernel_on == "displacements"
     weights = kernel_class(config.kernel)().weight(
         scene.step_distances if on_steps else scene.distances
@@ -294,15 +299,18 @@ def normalise(kernel: Tensor, mask: Tensor) -> Tensor:
     return torch.where(pair, laplacian, 0.0)
 
 
-def build_graphs(positions: Tensor, mask: Tensor, config: GraphConfig) -> Tensor:
+def build_graphs(
+    positions: Tensor, mask: Tensor, config: GraphConfig, steps: Tensor | None = None
+) -> Tensor:
     """Normalised adjacency of every observed step.
 
     Args:
         positions: [B, T, P, 2] absolute positions [m].
         mask: bool [B, P].
         config: Which graph.
+        steps: [B, T, P, 2] ``step_displacements(positions)`` if the caller already has them.
 
     Returns:
         [B, T, P, P] normalised adjacency A_t.
     """
-    return normalise(kernel_matrix(positions, mask, config), mask)
+    return normalise(kernel_matrix(positions, mask, config, steps), mask)
