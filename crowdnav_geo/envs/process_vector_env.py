@@ -19,7 +19,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from crowdnav_geo.envs.vector_env import BatchedForecastVectorEnv
+from crowdnav_geo.envs.vector_env import BatchedForecastVectorEnv, expand_seeds
 
 
 def _worker(connection: Connection, num_envs: int, kwargs: dict[str, Any]) -> None:
@@ -132,12 +132,7 @@ class ProcessBatchedVectorEnv(VectorEnv[Any, Any, Any]):
         options: dict[str, Any] | None = None,
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """Reset all sub-envs; an int ``seed`` seeds sub-env i with ``seed + i``."""
-        if seed is None or isinstance(seed, int):
-            seeds: list[int | None] = [
-                None if seed is None else seed + i for i in range(self.num_envs)
-            ]
-        else:
-            seeds = list(seed)
+        seeds = expand_seeds(seed, self.num_envs)
         start = 0
         for connection, size in zip(self._connections, self.sizes, strict=True):
             connection.send(("reset", (seeds[start : start + size], options)))

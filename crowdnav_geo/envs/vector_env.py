@@ -71,14 +71,7 @@ class BatchedForecastVectorEnv(VectorEnv[Any, Any, Any]):
         options: dict[str, Any] | None = None,
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """Reset every sub-env; an int ``seed`` seeds sub-env i with ``seed + i``."""
-        if seed is None or isinstance(seed, int):
-            seeds: list[int | None] = [
-                None if seed is None else seed + i for i in range(self.num_envs)
-            ]
-        else:
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"expected {self.num_envs} seeds, got {len(seeds)}")
+        seeds = expand_seeds(seed, self.num_envs)
         infos: dict[str, Any] = {}
         for env, env_seed in zip(self.envs, seeds, strict=True):
             gym.Env.reset(env, seed=env_seed)
@@ -153,3 +146,17 @@ def forecast_envs(envs: list[CrowdGeoEnv]) -> None:
         )
         for env, forecast in zip(members, forecasts, strict=True):
             env._apply_forecast(forecast)
+
+
+def expand_seeds(seed: int | Sequence[int | None] | None, num_envs: int) -> list[int | None]:
+    """One seed per sub-env: ``seed + i`` for an int, ``None`` for all, or the given list.
+
+    Raises:
+        ValueError: A list whose length is not ``num_envs``.
+    """
+    if seed is None or isinstance(seed, int):
+        return [None if seed is None else seed + i for i in range(num_envs)]
+    seeds = list(seed)
+    if len(seeds) != num_envs:
+        raise ValueError(f"expected {num_envs} seeds, got {len(seeds)}")
+    return seeds
