@@ -16,7 +16,8 @@ import numpy as np
 from gymnasium import spaces
 
 from crowdnav_geo.envs.config import EnvConfig
-from crowdnav_geo.errors import ConfigError, CrowdGeoError
+from crowdnav_geo.errors import CrowdGeoError
+from crowdnav_geo.registry import lookup, registering
 
 
 class InvalidActionError(CrowdGeoError, ValueError):
@@ -44,22 +45,13 @@ ACTION_TYPES: dict[str, type[ActionType]] = {}
 
 def register_action(name: str) -> Callable[[type[ActionType]], type[ActionType]]:
     """Class decorator adding an action type to :data:`ACTION_TYPES` under ``name``."""
-
-    def decorate(cls: type[ActionType]) -> type[ActionType]:
-        ACTION_TYPES[name] = cls
-        return cls
-
-    return decorate
+    return registering(ACTION_TYPES, name)
 
 
 def make_action_type(config: EnvConfig) -> ActionType:
     """The action type named by ``config.action.type``."""
-    name = config.action.type
-    if name not in ACTION_TYPES:
-        raise ConfigError(
-            f"action.type: unknown type {name!r}; valid: {', '.join(sorted(ACTION_TYPES))}"
-        )
-    return ACTION_TYPES[name](config)
+    cls: type[ActionType] = lookup("action.type", config.action.type, ACTION_TYPES)
+    return cls(config)
 
 
 def _two_floats(action: Any) -> tuple[float, float]:

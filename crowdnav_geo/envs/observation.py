@@ -16,7 +16,7 @@ from gymnasium import spaces
 from crowdnav_geo.envs.config import PRED_FRAMES, EnvConfig
 from crowdnav_geo.envs.forecasting import HumanForecast
 from crowdnav_geo.envs.state import CrowdState
-from crowdnav_geo.errors import ConfigError
+from crowdnav_geo.registry import lookup, registering
 
 Observation = dict[str, np.ndarray]
 
@@ -43,23 +43,15 @@ def register_observation(
     name: str,
 ) -> Callable[[type[ObservationType]], type[ObservationType]]:
     """Class decorator adding an observation type to :data:`OBSERVATION_TYPES` under ``name``."""
-
-    def decorate(cls: type[ObservationType]) -> type[ObservationType]:
-        OBSERVATION_TYPES[name] = cls
-        return cls
-
-    return decorate
+    return registering(OBSERVATION_TYPES, name)
 
 
 def make_observation_type(config: EnvConfig) -> ObservationType:
     """The observation type named by ``config.observation.type``."""
-    name = config.observation.type
-    if name not in OBSERVATION_TYPES:
-        raise ConfigError(
-            f"observation.type: unknown type {name!r}; "
-            f"valid: {', '.join(sorted(OBSERVATION_TYPES))}"
-        )
-    return OBSERVATION_TYPES[name](config)
+    cls: type[ObservationType] = lookup(
+        "observation.type", config.observation.type, OBSERVATION_TYPES
+    )
+    return cls(config)
 
 
 #: Columns of ``humans``; of ``forecasts``; of ``robot``.

@@ -15,7 +15,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from crowdnav_geo.forecast.registry import lookup, registering
+from crowdnav_geo.registry import lookup, registering
 
 OBS_FRAMES = 8  # observed frames (3.2 s)
 PRED_FRAMES = 12  # forecast frames (4.8 s)

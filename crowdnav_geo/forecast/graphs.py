@@ -29,7 +29,7 @@ import torch
 from torch import Tensor
 
 from crowdnav_geo.errors import ConfigError
-from crowdnav_geo.forecast.registry import lookup, registering
+from crowdnav_geo.registry import lookup, registering
 
 KernelOn = Literal["displacements", "positions"]
 

@@ -1,4 +1,4 @@
-"""Name -> class registries (forecasters, graphs, kernels) with errors that suggest a name."""
+"""Name -> class registries (forecasters, graphs, kernels, actions, observations)."""
 
 from __future__ import annotations
 
