@@ -13,6 +13,7 @@ import torch
 
 from crowdnav_geo._version import __version__
 from crowdnav_geo.config import config_to_dict
+from crowdnav_geo.data.simulated import FRAME_PERIOD_S, SimSource, is_sim_source
 from crowdnav_geo.forecast.network import count_parameters, reference_parameter_count
 from crowdnav_geo.forecast.train import TrainConfig, TrainResult
 from crowdnav_geo.io import atomic_write_json
@@ -30,6 +31,16 @@ def library_versions() -> dict[str, str]:
         "numpy": np.__version__,
         "platform": platform.platform(),
     }
+
+
+def training_source(scene: str) -> str:
+    """The card's ``source``: ``eth_ucy:<split>`` or the simulated source text."""
+    return scene if is_sim_source(scene) else f"eth_ucy:{scene}"
+
+
+def crowd_behavior(scene: str) -> str:
+    """The crowd a run learned from: ``eth_ucy`` (real people) or a simulated behaviour."""
+    return SimSource.parse(scene).behavior if is_sim_source(scene) else "eth_ucy"
 
 
 def training_card(
@@ -53,7 +64,10 @@ def training_card(
     return {
         "schema": CARD_SCHEMA,
         "kind": "forecaster",
-        "forecaster": "gnn",
+        "forecaster": "gnn_loop" if config.network.residual_cv else "gnn_paper",
+        "source": training_source(config.scene),
+        "behavior": crowd_behavior(config.scene),
+        "frame_period": FRAME_PERIOD_S,
         "weights": "weights.pt",
         "config": config_to_dict(config),
         "seed": config.seed,

@@ -27,6 +27,13 @@ def add_parser(subparsers: Any) -> None:
         choices=(*SPLIT_CHOICES, "all"),
         help="held-out test scene, or 'all' (train/ + val/ of all recordings)",
     )
+    train.add_argument(
+        "--source",
+        default=None,
+        help="train on the simulator's crowds instead of an ETH/UCY split: "
+        "sim:<scenario>[+<scenario>...]:<behavior>:<first seed>-<last seed>, "
+        "e.g. sim:circle_crossing+corridor:social_force:1000000-1000199",
+    )
     train.add_argument("--graph", default="complete")
     train.add_argument("--kernel", default="inverse")
     train.add_argument(
@@ -37,6 +44,17 @@ def add_parser(subparsers: Any) -> None:
     train.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
     train.add_argument("--batching", default="bucket", choices=("bucket", "random"))
     train.add_argument("--rotate", action="store_true", help="random-rotation augmentation")
+    train.add_argument(
+        "--residual-cv",
+        action="store_true",
+        help="the loop variant: predict the residual from constant velocity",
+    )
+    train.add_argument(
+        "--mean-ade-weight",
+        type=float,
+        default=0.0,
+        help="weight of the mean-forecast ADE term added to the NLL [nats per m]",
+    )
     train.add_argument("--config", default=None, help="JSON dict of TrainConfig overrides")
     train.add_argument("--out", required=True, help="run folder (weights.pt, card.json, last.pt)")
     train.add_argument("--tensorboard", default=None, help="TensorBoard log folder")
@@ -107,16 +125,19 @@ def _train(args: argparse.Namespace) -> int:
     from crowdnav_geo.forecast.evaluate import evaluate
     from crowdnav_geo.forecast.gnn_forecaster import GNNForecaster
     from crowdnav_geo.forecast.graphs import GraphConfig
+    from crowdnav_geo.forecast.network import NetworkConfig
     from crowdnav_geo.forecast.train import TrainConfig, train
 
     config = TrainConfig(
-        scene=args.scene,
+        scene=args.source or args.scene,
         epochs=args.epochs,
         seed=args.seed,
         num_threads=args.threads,
         batching=args.batching,
         rotation_augment=args.rotate,
+        mean_ade_weight=args.mean_ade_weight,
         graph=GraphConfig(graph=args.graph, kernel=args.kernel, kernel_on=args.kernel_on),
+        network=NetworkConfig(residual_cv=args.residual_cv),
     )
     if args.config:
         config = apply_overrides(config, json.loads(args.config), where="--config")
@@ -131,7 +152,7 @@ def _train(args: argparse.Namespace) -> int:
         tensorboard_dir=args.tensorboard,
     )
     metrics = {}
-    if config.scene != "all" and not args.no_evaluate:
+    if config.scene in SPLIT_CHOICES and not args.no_evaluate:
         forecaster = GNNForecaster.from_model(result.model, config.graph)
         metrics["test"] = evaluate(forecaster, split_windows(config.scene, "test"))
     card = training_card(

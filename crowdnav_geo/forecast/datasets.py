@@ -14,6 +14,7 @@ from crowdnav_geo.data import (
     read_trajectories,
     recording_path,
 )
+from crowdnav_geo.data.simulated import is_sim_source, simulated_windows
 from crowdnav_geo.errors import ConfigError
 
 #: Pseudo-scene of the deploy checkpoint: the train/ and val/ files of all eight recordings.
@@ -24,10 +25,14 @@ def split_windows(scene: str, part: str, root: str | os.PathLike[str] | None = N
     """Windows of a leave-one-out split part, or of every recording for ``scene="all"``.
 
     Args:
-        scene: ``eth``, ``hotel``, ``univ``, ``zara1``, ``zara2`` or ``all``.
+        scene: ``eth``, ``hotel``, ``univ``, ``zara1``, ``zara2``, ``all``, or a simulated
+            source ``sim:<scenarios>:<behavior>:<first>-<last>``
+            (:mod:`crowdnav_geo.data.simulated`; parts ``train`` and ``val``).
         part: ``train``, ``val`` or ``test`` (``all`` has no test part).
         root: ETH/UCY folder (default: ``$CROWDGEO_DATA``).
     """
+    if is_sim_source(scene):
+        return simulated_windows(scene, part)
     if scene != ALL_SCENES:
         if scene not in SCENES:
             raise ConfigError(f"unknown scene {scene!r}; valid: {', '.join(SCENES)}, {ALL_SCENES}")

@@ -16,7 +16,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from crowdnav_geo.forecast.batchnorm import MaskedBatchNorm2d
-from crowdnav_geo.forecast.network import SocialSTGCNN, STGCNBlock
+from crowdnav_geo.forecast.network import SocialSTGCNN, STGCNBlock, add_constant_velocity
 
 M = TypeVar("M", bound=nn.Module)
 
@@ -79,6 +79,7 @@ class FusedSTGCNN:
             assert out.bias is not None
             self.out_weight, self.out_bias = out.weight.detach().clone(), out.bias.detach().clone()
         self.permute = model.config.reshape == "permute"
+        self.residual_cv = model.config.residual_cv
 
     def _swap(self, x: Tensor) -> Tensor:
         n, a, b, v = x.shape
@@ -117,4 +118,5 @@ class FusedSTGCNN:
         x = F.conv2d(x, self.out_weight, self.out_bias, padding=1)
         if valid is not None:
             x = x * valid
-        return self._swap(x)
+        raw = self._swap(x)
+        return add_constant_velocity(raw, nodes) if self.residual_cv else raw

@@ -77,3 +77,39 @@ def window_nll(raw: Tensor, target: Tensor, mask: Tensor) -> Tensor:
 def batch_nll(raw: Tensor, target: Tensor, mask: Tensor) -> Tensor:
     """Mean of :func:`window_nll` over the batch (a scalar)."""
     return window_nll(raw, target, mask).mean()
+
+
+def window_mean_ade(raw: Tensor, target: Tensor, mask: Tensor) -> Tensor:
+    """Mean-forecast ADE of each window: the L2 error of the cumulated step means.
+
+    Args:
+        raw: [N, 5, T, V] network output.
+        target: [N, T, V, 2] true displacements [m].
+        mask: bool [N, V].
+
+    Returns:
+        [N] mean over steps and real pedestrians of ``|sum_{s<=t} (mu_s - d_s)|`` [m].
+    """
+    error = torch.cumsum(raw[:, 0:2].permute(0, 2, 3, 1) - target, dim=1)
+    distance = torch.sqrt((error * error).sum(-1) + 1e-12)  # [N, T, V]; eps: finite gradient at 0
+    weights = mask[:, None, :].to(distance.dtype)
+    counts = (weights.sum((1, 2)) * distance.shape[1]).clamp_min(1.0)
+    return (distance * weights).sum((1, 2)) / counts
+
+
+def window_objective(raw: Tensor, target: Tensor, mask: Tensor, mean_ade_weight: float) -> Tensor:
+    """Per-window training objective: NLL plus ``mean_ade_weight`` x mean-forecast ADE.
+
+    Args:
+        raw: [N, 5, T, V] network output.
+        target: [N, T, V, 2] true displacements [m].
+        mask: bool [N, V].
+        mean_ade_weight: Weight of :func:`window_mean_ade` [nats per m]; 0 is the paper's loss.
+
+    Returns:
+        [N] per-window loss.
+    """
+    loss = window_nll(raw, target, mask)
+    if mean_ade_weight:
+        loss = loss + mean_ade_weight * window_mean_ade(raw, target, mask)
+    return loss

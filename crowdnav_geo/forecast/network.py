@@ -47,6 +47,10 @@ class NetworkConfig:
             (checkpoint-compatible); ``permute`` swaps the axes for real.
         batch_stats: BatchNorm statistics in training: ``window`` (the reference's per-window
             statistics) or ``batch``.
+        residual_cv: Ours, not the paper's: the predicted step means are a residual added to
+            each pedestrian's last observed displacement (constant velocity), so an untrained
+            or uninformed network already forecasts constant velocity. False is the paper's
+            network exactly.
     """
 
     obs_len: int = 8
@@ -57,6 +61,7 @@ class NetworkConfig:
     num_residual_txp: int = 3
     reshape: Reshape = "view"
     batch_stats: BatchStats = "window"
+    residual_cv: bool = False
 
     def __post_init__(self) -> None:
         if self.reshape not in ("view", "permute"):
@@ -164,7 +169,21 @@ class SocialSTGCNN(nn.Module):
         for conv, act in zip(self.tpcnns[1:], self.prelus[1:], strict=True):
             x = (act(conv(x)) + x) * valid
         x = self.tpcnn_ouput(x) * valid
-        return self._swap(x)
+        raw = self._swap(x)
+        return add_constant_velocity(raw, nodes) if self.config.residual_cv else raw
+
+
+def add_constant_velocity(raw: Tensor, nodes: Tensor) -> Tensor:
+    """Add each pedestrian's last observed displacement to the predicted step means.
+
+    Args:
+        raw: [N, 5, T_pred, V] network output (mu_x, mu_y first).
+        nodes: [N, 2, T_obs, V] observed displacements [m]; padding is zero, so it stays zero.
+
+    Returns:
+        [N, 5, T_pred, V] with ``mu += nodes[:, :, -1]`` at every predicted step.
+    """
+    return torch.cat([raw[:, :2] + nodes[:, :, -1:, :], raw[:, 2:]], dim=1)
 
 
 @torch.no_grad()

@@ -26,7 +26,7 @@ from crowdnav_geo.errors import CheckpointError, ConfigError
 from crowdnav_geo.forecast.batches import Batching, WindowTensors, batch_indices, make_batch
 from crowdnav_geo.forecast.checkpoint import write_weights
 from crowdnav_geo.forecast.graphs import GraphConfig
-from crowdnav_geo.forecast.loss import batch_nll, window_nll
+from crowdnav_geo.forecast.loss import window_objective
 from crowdnav_geo.forecast.network import NetworkConfig, SocialSTGCNN
 from crowdnav_geo.io import atomic_path
 
@@ -52,6 +52,8 @@ class TrainConfig:
         batching: ``bucket`` (windows sorted by pedestrian count into batches, less padding) or
             ``random`` (the reference's uniform shuffle).
         rotation_augment: Rotate every training window by a random angle (ours, not the paper's).
+        mean_ade_weight: Weight of the mean-forecast ADE term added to the NLL [nats per m]
+            (ours; 0 is the paper's loss). Validation uses the same objective.
         num_threads: ``torch.set_num_threads`` during training.
         graph: Which graph and kernel.
         network: Network options.
@@ -68,6 +70,7 @@ class TrainConfig:
     seed: int = 0
     batching: Literal["bucket", "random"] = "bucket"
     rotation_augment: bool = False
+    mean_ade_weight: float = 0.0
     num_threads: int = 1
     graph: GraphConfig = field(default_factory=GraphConfig)
     network: NetworkConfig = field(default_factory=NetworkConfig)
@@ -78,6 +81,10 @@ class TrainConfig:
                 raise ConfigError(f"train.{key} must be >= 1, got {getattr(self, key)}")
         if not self.lr > 0:
             raise ConfigError(f"train.lr must be > 0, got {self.lr}")
+        if not (self.mean_ade_weight >= 0 and self.mean_ade_weight < float("inf")):
+            raise ConfigError(
+                f"train.mean_ade_weight must be finite and >= 0, got {self.mean_ade_weight}"
+            )
 
 
 @dataclass
@@ -106,16 +113,17 @@ def learning_rate(config: TrainConfig, epoch: int) -> float:
     return config.lr * (config.lr_gamma if epoch >= config.lr_step_epochs else 1.0)
 
 
-def validation_loss(model: SocialSTGCNN, data: WindowTensors, batch_size: int) -> float:
-    """Mean per-window NLL of ``data`` in eval mode."""
+def validation_loss(
+    model: SocialSTGCNN, data: WindowTensors, batch_size: int, mean_ade_weight: float = 0.0
+) -> float:
+    """Mean per-window objective of ``data`` in eval mode (the NLL when the weight is 0)."""
     model.eval()
     total, count = 0.0, 0
     with torch.inference_mode():
         for indices in batch_indices(data.num_peds, batch_size, None, "bucket"):
             batch = make_batch(data, indices)
-            losses = window_nll(
-                model(batch.nodes, batch.graphs, batch.mask), batch.target, batch.mask
-            )
+            raw = model(batch.nodes, batch.graphs, batch.mask)
+            losses = window_objective(raw, batch.target, batch.mask, mean_ade_weight)
             total += float(losses.sum())
             count += len(indices)
     return total / max(count, 1)
@@ -134,7 +142,8 @@ def _train_epoch(
     for indices in batch_indices(data.num_peds, config.batch_size, rng, batching):
         rotation = rng.uniform(0.0, 2 * np.pi, len(indices)) if config.rotation_augment else None
         batch = make_batch(data, indices, rotation)
-        loss = batch_nll(model(batch.nodes, batch.graphs, batch.mask), batch.target, batch.mask)
+        raw = model(batch.nodes, batch.graphs, batch.mask)
+        loss = window_objective(raw, batch.target, batch.mask, config.mean_ade_weight).mean()
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         if config.clip_grad is not None:
@@ -236,7 +245,7 @@ def train(
         for group in optimizer.param_groups:
             group["lr"] = learning_rate(config, epoch)
         train_loss = _train_epoch(model, optimizer, train_data, config, rng)
-        val_loss = validation_loss(model, val_data, config.batch_size)
+        val_loss = validation_loss(model, val_data, config.batch_size, config.mean_ade_weight)
         if val_loss < best_val:
             best_val, best_epoch = val_loss, epoch
             best_state = copy.deepcopy(model.state_dict())
