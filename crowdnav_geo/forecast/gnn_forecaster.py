@@ -1,19 +1,29 @@
-"""The geometric GNN forecaster the environment uses by default (Social-STGCNN weights).
+"""The geometric GNN forecasters: the paper's Social-STGCNN and the loop variant.
 
-Without arguments it loads the deploy checkpoint shipped as package data
-(``crowdnav_geo/resources/forecast/deploy/weights.pt``, trained on all eight ETH/UCY recordings;
-see the card beside it). The model is kept in eval mode and called under ``torch.inference_mode``.
+- ``gnn_paper``: the paper's network exactly (the forecaster table's network), with the ETH/UCY
+  deploy weights (``crowdnav_geo/resources/forecast/deploy/``, trained on all eight recordings).
+- ``gnn_loop``: the same network predicting the residual from constant velocity, trained with the
+  NLL plus a mean-forecast ADE term, so that its mean forecast (what a planner uses) is at least
+  as good as constant velocity. Weight sets: ``eth_ucy`` (real people), ``social_force`` and
+  ``orca`` (the simulator's own crowds).
+- ``gnn``: the default, the variant that measures best online (``gnn_loop``).
+
+The model is kept in eval mode and called under ``torch.inference_mode``.
 """
 
 from __future__ import annotations
 
+import json
 import os
+import warnings
 from importlib import resources
 from pathlib import Path
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
 
+from crowdnav_geo.errors import CheckpointError
 from crowdnav_geo.forecast.base import (
     Forecast,
     Forecaster,
@@ -27,12 +37,79 @@ from crowdnav_geo.forecast.network import SocialSTGCNN
 
 DEPLOY_PACKAGE = "crowdnav_geo"
 DEPLOY_PARTS = ("resources", "forecast", "deploy", "weights.pt")
+#: Shipped weight sets of the loop variant: name -> folder under resources/forecast/.
+LOOP_WEIGHT_SETS = {
+    "eth_ucy": "loop_eth_ucy",
+    "social_force": "loop_social_force",
+    "orca": "loop_orca",
+}
+#: The forecaster frame period every shipped weight set was trained at [s].
+FRAME_PERIOD_S = 0.4
 
 
 def deploy_weights_path() -> Path:
-    """Path of the shipped deploy weights inside the installed package."""
+    """Path of the shipped paper-network deploy weights inside the installed package."""
     resource = resources.files(DEPLOY_PACKAGE).joinpath(*DEPLOY_PARTS)
     return Path(str(resource))
+
+
+def loop_weights_path(weight_set: str) -> Path:
+    """Path of a shipped loop-variant weight set (``eth_ucy``, ``social_force``, ``orca``).
+
+    Raises:
+        CheckpointError: an unknown set name, or a set that is not shipped.
+    """
+    if weight_set not in LOOP_WEIGHT_SETS:
+        raise CheckpointError(
+            f"unknown weight set {weight_set!r}; shipped sets: {', '.join(LOOP_WEIGHT_SETS)}"
+        )
+    parts = ("resources", "forecast", LOOP_WEIGHT_SETS[weight_set], "weights.pt")
+    return Path(str(resources.files(DEPLOY_PACKAGE).joinpath(*parts)))
+
+
+def weights_card(checkpoint: Path) -> dict[str, Any] | None:
+    """The ``card.json`` beside a weight file, or None if there is none (or it is unreadable)."""
+    path = checkpoint.with_name("card.json")
+    try:
+        card = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return card if isinstance(card, dict) else None
+
+
+def check_weights_fit(
+    checkpoint: Path, behavior: str | None, frame_period: float = FRAME_PERIOD_S
+) -> None:
+    """Check that a weight file was trained for this crowd and this frame period.
+
+    Args:
+        checkpoint: The weight file (its card, if any, sits beside it).
+        behavior: The crowd it will forecast: ``eth_ucy`` (replayed people), ``social_force``,
+            ``orca``, or None to skip the behaviour check.
+        frame_period: The frame period of the histories it will see [s].
+
+    Raises:
+        CheckpointError: the card states another frame period.
+
+    Warns:
+        UserWarning: the card states another crowd behaviour (both are named).
+    """
+    card = weights_card(checkpoint)
+    if card is None:
+        return
+    trained_period = card.get("frame_period", FRAME_PERIOD_S)
+    if abs(float(trained_period) - frame_period) > 1e-9:
+        raise CheckpointError(
+            f"{checkpoint}: trained on frames {trained_period} s apart, but this environment's "
+            f"forecaster frames are {frame_period} s apart"
+        )
+    trained_behavior = card.get("behavior", "eth_ucy")
+    if behavior is not None and trained_behavior != behavior:
+        warnings.warn(
+            f"{checkpoint}: trained on {trained_behavior!r} crowds, used on {behavior!r} crowds",
+            UserWarning,
+            stacklevel=3,
+        )
 
 
 def predict_steps(
@@ -53,7 +130,7 @@ def predict_steps(
         ``(mu [B, 12, N, 2] m, sigma [B, 12, N, 2] m, rho [B, 12, N])``.
     """
     steps = step_displacements(history)
-    adjacency = build_graphs(history, mask, graph, steps)
+    adjacency = build_graphs(history, mask, graph)
     nodes = steps.permute(0, 3, 1, 2)
     raw = model(nodes, adjacency, mask).permute(0, 2, 3, 1)
     return raw[..., 0:2], torch.exp(raw[..., 2:4]), torch.tanh(raw[..., 4])
@@ -76,22 +153,27 @@ class _FusedCache:
         return self._version() != self.version
 
 
-@register_forecaster("gnn")
+@register_forecaster("gnn_paper")
 class GNNForecaster(Forecaster):
     """Social-STGCNN with a geometric graph; probabilistic (bivariate Gaussian per step).
 
     Args:
         checkpoint: A weight file (ours or a Social-STGCNN reference ``.pth``); default: the
-            shipped deploy weights.
+            shipped deploy weights of the paper's network.
     """
 
     probabilistic = True
 
     def __init__(self, checkpoint: str | os.PathLike[str] | None = None) -> None:
-        self.checkpoint = Path(checkpoint) if checkpoint is not None else deploy_weights_path()
+        self.checkpoint = Path(checkpoint) if checkpoint is not None else self.default_weights()
         self.model, self.graph = read_weights(self.checkpoint)
         self.model.requires_grad_(False)
         self._fused: _FusedCache | None = None
+
+    @classmethod
+    def default_weights(cls) -> Path:
+        """The weight file used when no checkpoint is given."""
+        return deploy_weights_path()
 
     @classmethod
     def from_model(cls, model: SocialSTGCNN, graph: GraphConfig) -> GNNForecaster:
@@ -124,3 +206,32 @@ class GNNForecaster(Forecaster):
         step_cov[..., 0, 1] = cross
         step_cov[..., 1, 0] = cross
         return forecast_from_steps(mu_np, step_cov, history[:, -1], mask)
+
+
+@register_forecaster("gnn_loop")
+class LoopGNNForecaster(GNNForecaster):
+    """The loop variant: residual from constant velocity, NLL + mean-ADE training.
+
+    Args:
+        checkpoint: A weight file; default: the shipped weight set ``weights``.
+        weights: A shipped set: ``eth_ucy`` (default), ``social_force`` or ``orca``.
+    """
+
+    default_set: ClassVar[str] = "eth_ucy"
+
+    def __init__(
+        self, checkpoint: str | os.PathLike[str] | None = None, weights: str | None = None
+    ) -> None:
+        if checkpoint is None:
+            checkpoint = loop_weights_path(weights or self.default_set)
+        super().__init__(checkpoint)
+
+    @classmethod
+    def default_weights(cls) -> Path:
+        """The ``eth_ucy`` loop weights."""
+        return loop_weights_path(cls.default_set)
+
+
+@register_forecaster("gnn")
+class DefaultGNNForecaster(LoopGNNForecaster):
+    """The default GNN forecaster: the loop variant, which measures best online."""

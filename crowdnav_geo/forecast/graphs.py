@@ -11,8 +11,16 @@ Conventions:
       out_i = sum_j A_ij x_j. Every paper graph is symmetric; ``fov`` is directed (K_ij > 0 when
       j is in front of i), and its degree D_ii counts the pedestrians i sees.
     - Padded pedestrians have no edges, and their rows and columns of A are zero.
-    - A kernel weight is 0 when the two points coincide (as the reference's ``anorm``), so
-      ``complete`` + ``inverse`` on displacements gives A = 0 at t = 0 exactly as the reference.
+    - A kernel weight is 0 when the two points coincide (as the reference's ``anorm``). With
+      kernels on displacements every step-0 displacement is 0, so K = 0 and A = 0 at t = 0
+      exactly as the reference; with kernels on positions (and for ``fov``'s positions) step 0
+      has edges like any other.
+    - Exact geometry: graphs are built in float64 from positions rounded to 4 decimals (0.1 mm,
+      as the reference rounds its data), and the displacements are rounded to 4 decimals too
+      (:func:`exact_geometry`). Equal displacements in the data are then bitwise equal in any
+      precision, so their kernel distance is exactly 0 and the inverse weight 0, as the
+      reference's, instead of the ~1e7 that float32 cancellation (|dp_i - dp_j| ~ 1e-7) gives.
+      The adjacency is returned in the input's dtype.
 
 Neighbourhoods and kernels are small classes in registries keyed by name
 (:func:`register_neighbourhood`, :func:`register_kernel`).
@@ -240,6 +248,10 @@ class ExpKernel(Kernel):
         return torch.where(distance > 0, torch.exp(-distance), 0.0)
 
 
+#: Decimals the positions and displacements are rounded to before building graphs (0.1 mm).
+GRAPH_DECIMALS = 4
+
+
 def step_displacements(positions: Tensor) -> Tensor:
     """[..., T, P, 2] -> per-step p(t) - p(t-1), with step 0 set to 0."""
     steps = torch.zeros_like(positions)
@@ -247,29 +259,55 @@ def step_displacements(positions: Tensor) -> Tensor:
     return steps
 
 
+def round_decimals(values: Tensor, decimals: int = GRAPH_DECIMALS) -> Tensor:
+    """``values`` rounded to ``decimals`` decimals (half to even, as ``np.around``)."""
+    scale = 10.0**decimals
+    return torch.round(values * scale) / scale
+
+
+def exact_geometry(positions: Tensor, dtype: torch.dtype = torch.float64) -> tuple[Tensor, Tensor]:
+    """Positions and displacements for graph building, free of cancellation noise.
+
+    Positions are cast to ``dtype`` and rounded to :data:`GRAPH_DECIMALS` decimals (float32
+    data such as 10.53 -> 10.529999733 return to the recorded 10.53); displacements are formed
+    from them and rounded again, so two displacements equal in the data are bitwise equal and
+    |dp_i - dp_j| is exactly 0 (inverse weight 0, as the reference) in float64 and in float32.
+
+    Args:
+        positions: [..., T, P, 2] absolute positions [m], any float dtype.
+        dtype: Compute dtype (float64 by default; float32 is exact to ~1e-7 relative).
+
+    Returns:
+        ``(positions, steps)``, both [..., T, P, 2] in ``dtype`` [m]; step 0 is 0.
+    """
+    rounded = round_decimals(positions.to(dtype))
+    return rounded, round_decimals(step_displacements(rounded))
+
+
 def pairwise_distances(points: Tensor) -> Tensor:
     """[..., P, 2] -> [..., P, P] Euclidean distances (exactly 0 for coincident points)."""
-    diff = points[..., :, None, :] - points[..., None, :, :]
-    return torch.sqrt((diff * diff).sum(-1))
+    x, y = points[..., 0], points[..., 1]  # per axis: ~5x faster than a size-2 reduction
+    dx = x[..., :, None] - x[..., None, :]
+    dy = y[..., :, None] - y[..., None, :]
+    return torch.sqrt(dx * dx + dy * dy)
 
 
 def kernel_matrix(
-    positions: Tensor, mask: Tensor, config: GraphConfig, steps: Tensor | None = None
+    positions: Tensor, mask: Tensor, config: GraphConfig, dtype: torch.dtype = torch.float64
 ) -> Tensor:
-    """Weighted adjacency K before normalisation.
+    """Weighted adjacency K before normalisation, built on :func:`exact_geometry`.
 
     Args:
         positions: [B, T, P, 2] absolute positions [m].
         mask: bool [B, P] real (not padded) pedestrians.
         config: Graph, kernel and thresholds.
-        steps: [B, T, P, 2] ``step_displacements(positions)`` if the caller already has them.
+        dtype: Compute and result dtype.
 
     Returns:
-        [B, T, P, P] edge weights; zero diagonal, zero rows/columns for padding.
+        [B, T, P, P] edge weights in ``dtype``; zero diagonal, zero rows/columns for padding.
     """
-    if steps is None:
-        steps = step_displacements(positions)
-    scene = SceneGeometry(positions, steps, config)
+    exact_positions, steps = exact_geometry(positions, dtype)
+    scene = SceneGeometry(exact_positions, steps, config)
     on_steps = config.kernel_on == "displacements"
     weights = kernel_class(config.kernel)().weight(
         scene.step_distances if on_steps else scene.distances
@@ -300,7 +338,7 @@ def normalise(kernel: Tensor, mask: Tensor) -> Tensor:
 
 
 def build_graphs(
-    positions: Tensor, mask: Tensor, config: GraphConfig, steps: Tensor | None = None
+    positions: Tensor, mask: Tensor, config: GraphConfig, dtype: torch.dtype = torch.float64
 ) -> Tensor:
     """Normalised adjacency of every observed step.
 
@@ -308,9 +346,10 @@ def build_graphs(
         positions: [B, T, P, 2] absolute positions [m].
         mask: bool [B, P].
         config: Which graph.
-        steps: [B, T, P, 2] ``step_displacements(positions)`` if the caller already has them.
+        dtype: Compute dtype (float64: the reference's arithmetic; float32 only to test that
+            no result depends on it).
 
     Returns:
-        [B, T, P, P] normalised adjacency A_t.
+        [B, T, P, P] normalised adjacency A_t, in ``positions``' dtype.
     """
-    return normalise(kernel_matrix(positions, mask, config, steps), mask)
+    return normalise(kernel_matrix(positions, mask, config, dtype), mask).to(positions.dtype)

@@ -2,15 +2,27 @@
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
 from crowdnav_geo.errors import ConfigError
-from crowdnav_geo.forecast.graphs import GraphConfig, available_graphs, build_graphs
+from crowdnav_geo.forecast import gnn_forecaster
+from crowdnav_geo.forecast.datasets import split_windows
+from crowdnav_geo.forecast.evaluate import evaluate
+from crowdnav_geo.forecast.gnn_forecaster import GNNForecaster
+from crowdnav_geo.forecast.graphs import (
+    GraphConfig,
+    available_graphs,
+    build_graphs,
+    exact_geometry,
+    kernel_matrix,
+)
 
 GRAPHS = ("complete", "view", "view_thresh", "approach", "approach_literal", "view_approach", "fov")
 KERNELS = ("inverse", "exp")
@@ -67,7 +79,8 @@ def random_scene(rng: np.random.Generator, peds: int) -> np.ndarray:
     start = rng.uniform(-6, 6, (1, peds, 2))
     velocity = rng.normal(0, 0.5, (1, peds, 2))
     wobble = rng.normal(0, 0.1, (8, peds, 2)).cumsum(axis=0)
-    return start + velocity * np.arange(8)[:, None, None] + wobble
+    # Graphs are built from positions rounded to 4 decimals (as the reference): test on such data.
+    return np.round(start + velocity * np.arange(8)[:, None, None] + wobble, 4)
 
 
 def edge_case_scenes() -> list[tuple[str, np.ndarray, int]]:
@@ -103,7 +116,7 @@ def batch_of(scenes: list[tuple[str, np.ndarray, int]]) -> tuple[torch.Tensor, t
 @pytest.mark.parametrize("kernel_on", KERNEL_ON)
 def test_batched_graph_matches_pair_loop(graph: str, kernel: str, kernel_on: str) -> None:
     rng = np.random.default_rng(0)
-    config = GraphConfig(graph=graph, kernel=kernel, kernel_on=kernel_on, view_threshold=4.0)
+    config = GraphConfig(graph=graph, kernel=kernel, kernel_on=kernel_on, view_threshold=4.0)  # type: ignore[arg-type]
     scenes = [(f"random{k}", random_scene(rng, n), n) for k, n in enumerate((2, 5, 7))]
     scenes += edge_case_scenes()
     positions, mask = batch_of(scenes)
@@ -130,7 +143,8 @@ def test_complete_inverse_displacements_equals_social_stgcnn() -> None:
     scene[:, 4] = scene[:, 3] + 0.5  # parallel walkers: equal displacements, no edge
     positions, mask = batch_of([("r", scene, 5)])
     ours = build_graphs(positions, mask, GraphConfig()).numpy()[0]
-    steps = np.diff(scene, axis=0, prepend=scene[:1])
+    # Displacements of 4-decimal positions, snapped to 4 decimals: the parallel walkers' are equal.
+    steps = np.round(np.diff(scene, axis=0, prepend=scene[:1]), 4)
     for t in range(8):
         adjacency = np.eye(5)
         for h, k in itertools.combinations(range(5), 2):
@@ -178,3 +192,63 @@ def test_every_graph_is_registered_and_unknown_names_fail() -> None:
         GraphConfig(kernel="gauss")
     with pytest.raises(ConfigError, match="view_threshold"):
         GraphConfig(view_threshold=0.0)
+
+
+def test_equal_displacements_in_the_data_get_no_inverse_edge(data_root: Path) -> None:
+    # eth test window 50, step 6: both pedestrians move by (0.80, 0.27) in the 2-decimal data.
+    # Formed in float32 their displacements differ by ~1e-7 (inverse weight ~8e6); the
+    # reference's rounding gives 0, and so must we, in float64 and in float32.
+    windows = split_windows("eth", "test", data_root)
+    n = int(windows.num_peds[50])
+    positions = torch.from_numpy(windows.obs_positions[50:51, :, :n])
+    mask = torch.ones(1, n, dtype=torch.bool)
+    naive = positions[0, 6] - positions[0, 5]
+    assert n == 2 and 0 < float((naive[0] - naive[1]).abs().max()) < 1e-6  # the trap is there
+    for dtype in (torch.float64, torch.float32):
+        weights = kernel_matrix(positions, mask, GraphConfig(), dtype)
+        assert weights.dtype == dtype
+        assert float(weights[0, 6].abs().max()) == 0.0
+    adjacency = build_graphs(positions, mask, GraphConfig())
+    assert adjacency.dtype == torch.float32
+    np.testing.assert_array_equal(adjacency[0, 6].numpy(), np.zeros((2, 2)))  # K = 0: A = 0
+
+
+def test_exact_geometry_recovers_the_recorded_decimals() -> None:
+    recorded = torch.tensor([[[[10.53, 3.27]], [[10.51, 3.25]]]], dtype=torch.float32)
+    positions, steps = exact_geometry(recorded)
+    assert positions.dtype == torch.float64
+    assert float(positions[0, 0, 0, 0]) == 10.53  # the float64 nearest to the recorded value
+    assert float(steps[0, 1, 0, 0]) == -0.02 and float(steps[0, 1, 0, 1]) == -0.02
+    assert float(steps[0, 0].abs().max()) == 0.0
+
+
+def _graphs_of_recorded_decimals(
+    history: torch.Tensor, mask: torch.Tensor, graph: GraphConfig
+) -> torch.Tensor:
+    # What float64 data read from the text files gives: the recorded decimals, in float64.
+    exact = torch.from_numpy(np.round(history.numpy().astype(np.float64), 4))
+    return build_graphs(exact, mask, graph, dtype=torch.float64).float()
+
+
+def test_test_split_ade_does_not_depend_on_graph_precision(
+    data_root: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # eth test graphs rebuilt from the float32 windows in float32, and from the recorded decimals
+    # in float64: same ADE to 1e-3. The trained deploy network is fed the directed fov graph, the
+    # most sensitive one (its float32-cancellation ADE was NaN/unbounded without the rounding).
+    windows = split_windows("eth", "test", data_root)
+    model = GNNForecaster().model
+    builders = {
+        "float32": functools.partial(build_graphs, dtype=torch.float32),
+        "float64 decimals": _graphs_of_recorded_decimals,
+    }
+    results = {}
+    for graph in (GraphConfig(), GraphConfig(graph="fov")):
+        for name, builder in builders.items():
+            monkeypatch.setattr(gnn_forecaster, "build_graphs", builder)
+            metrics = evaluate(GNNForecaster.from_model(model, graph), windows, seeds=(0,))
+            results[name] = (metrics["ade"]["mean"], metrics["ade_mean_forecast"])
+        assert np.isfinite(results["float32"]).all()
+        np.testing.assert_allclose(
+            results["float32"], results["float64 decimals"], atol=1e-3, err_msg=graph.graph
+        )
