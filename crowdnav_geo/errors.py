@@ -29,3 +29,7 @@ class CheckpointError(CrowdGeoError, ValueError):
 
 class SimulationError(CrowdGeoError, ValueError):
     """An impossible scene: overlapping spawns, a goal inside a wall, NaN or inf state."""
+
+
+class MissingDependencyError(CrowdGeoError, ImportError):
+    """An optional dependency is not installed; the message names the extra that installs it."""

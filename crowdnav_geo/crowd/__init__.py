@@ -3,13 +3,22 @@
 from crowdnav_geo.crowd.behavior import (
     BEHAVIORS,
     AgentState,
+    GoalSeekingBehavior,
     HumanBehavior,
     SocialForceBehavior,
     make_behavior,
     register_behavior,
+    simulated_behaviors,
 )
-from crowdnav_geo.crowd.config import CrowdConfig, LayoutConfig, ReplayConfig, SocialForceConfig
+from crowdnav_geo.crowd.config import (
+    CrowdConfig,
+    LayoutConfig,
+    OrcaConfig,
+    ReplayConfig,
+    SocialForceConfig,
+)
 from crowdnav_geo.crowd.layout import ScenarioLayout, place_without_overlap, validate_layout
+from crowdnav_geo.crowd.orca import OrcaBehavior, require_pyrvo
 from crowdnav_geo.crowd.scenarios import (
     SCENARIOS,
     Scenario,
@@ -28,9 +37,12 @@ __all__ = [
     "Collision",
     "CrowdConfig",
     "CrowdSimulation",
+    "GoalSeekingBehavior",
     "HumanBehavior",
     "HumanStates",
     "LayoutConfig",
+    "OrcaBehavior",
+    "OrcaConfig",
     "ReplayConfig",
     "RobotStates",
     "Scenario",
@@ -44,5 +56,7 @@ __all__ = [
     "place_without_overlap",
     "register_behavior",
     "register_scenario",
+    "require_pyrvo",
+    "simulated_behaviors",
     "validate_layout",
 ]

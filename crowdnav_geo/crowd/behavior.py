@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
@@ -127,6 +128,18 @@ class HumanBehavior(ABC):
         """Out-of-the-way positions ``complex [H]`` m for pedestrians not in the scene."""
         return 1.0e4 + 10.0 * np.arange(self.num_humans) + 0j
 
+    def recorded_history(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Where the pedestrians were before the episode started, if the behaviour knows it.
+
+        Args:
+            times: ``[T]`` s relative to the episode start (negative), oldest first.
+
+        Returns:
+            ``(positions complex [T, H] m, present bool [T, H])`` (a replayed recording), or
+            None (the default): the simulation then runs ``config.burn_in`` instead.
+        """
+        return None
+
 
 B = TypeVar("B", bound=type[HumanBehavior])
 
@@ -150,13 +163,34 @@ def make_behavior(name: str, config: CrowdConfig) -> HumanBehavior:
     Raises:
         ConfigError: ``name`` is unknown (the message lists the valid ones).
     """
-    import crowdnav_geo.crowd.replay  # noqa: F401  (registers "replay")
-
+    _load_builtin()
     if name not in BEHAVIORS:
         raise ConfigError(
             f"unknown pedestrian behaviour {name!r}; valid: {', '.join(sorted(BEHAVIORS))}"
         )
     return BEHAVIORS[name](config)
+
+
+def simulated_behaviors() -> list[str]:
+    """Names valid for ``CrowdConfig.behavior``: the goal-seeking behaviours, sorted."""
+    _load_builtin()
+    return sorted(n for n, c in BEHAVIORS.items() if issubclass(c, GoalSeekingBehavior))
+
+
+def check_behavior_name(name: str) -> None:
+    """Raise :class:`ConfigError` unless ``name`` can drive a simulated (non-replay) scene."""
+    valid = simulated_behaviors()
+    if name not in valid:
+        raise ConfigError(
+            f"CrowdConfig.behavior: unknown pedestrian behaviour {name!r} for simulated scenes; "
+            f"valid: {', '.join(valid)}"
+        )
+
+
+def _load_builtin() -> None:
+    # importing registers "orca" and "replay"
+    import crowdnav_geo.crowd.orca
+    import crowdnav_geo.crowd.replay  # noqa: F401
 
 
 def sample_desired_speeds(config: CrowdConfig, rng: np.random.Generator, count: int) -> np.ndarray:
@@ -256,38 +290,34 @@ class SocialForceCrowd:
         self.strength = np.concatenate([self.robot_strength, np.ones(num_humans)])
 
 
-@register_behavior
-class SocialForceBehavior(HumanBehavior):
-    """Every pedestrian walks to its goal under the Helbing & Molnár social force.
+class GoalSeekingBehavior(HumanBehavior):
+    """Pedestrians that walk to goals handed out by the scenario (social force, ORCA).
 
     On arrival (within ``config.goal_tolerance``) a pedestrian gets a new goal from the scenario if
     ``config.new_goal_on_arrival``; otherwise its desired speed falls linearly within
-    ``ARRIVAL_SLOWDOWN_M`` of the goal and it stands there.
+    ``ARRIVAL_SLOWDOWN_M`` of the goal and it stands there. Subclasses decide how the walking
+    velocity follows from the steering target and the desired speed.
     """
 
-    name = "social_force"
-    mutable_state = ("goals", "desired_speeds")
+    mutable_state: ClassVar[tuple[str, ...]] = ("goals", "desired_speeds")
 
     def reset(self, scenario: Scenario, layout: ScenarioLayout, rng: np.random.Generator) -> None:
-        """Take goals from ``layout`` and draw desired speeds from ``rng``."""
+        """Take goals from ``layout`` and the desired speeds from :meth:`sample_speeds`."""
         from crowdnav_geo.crowd.scenarios import Scenario
 
         self.scenario = scenario
         self.num_humans = len(layout.human_starts)
-        num_robots = len(layout.robot_starts)
-        self.crowd = SocialForceCrowd(self.config, layout, num_robots)
-        self.crowd.prepare(self.num_humans)
         self.goals = layout.human_goals[:, 0] + 1j * layout.human_goals[:, 1]
         if layout.desired_speeds is not None:
             self.preferred_speeds = np.asarray(layout.desired_speeds, np.float64).copy()
         else:
-            self.preferred_speeds = sample_desired_speeds(self.config, rng, self.num_humans)
+            self.preferred_speeds = self.sample_speeds(rng, self.num_humans)
         self.desired_speeds = self.preferred_speeds.copy()
-        self.max_speeds = self.preferred_speeds * self.config.social_force.max_speed_factor
-        self._all = np.ones(self.num_humans, dtype=bool)
-        self._sources = np.ones(num_robots + self.num_humans, dtype=bool)
-        self.crowd.update_pairs(self._all, self._sources, None)
         self._plain_targets = type(scenario).steering_targets is Scenario.steering_targets
+
+    def sample_speeds(self, rng: np.random.Generator, count: int) -> np.ndarray:
+        """Desired speeds ``[count]`` m/s of a new episode (default: the social-force Gaussian)."""
+        return sample_desired_speeds(self.config, rng, count)
 
     def update(self, state: AgentState, rng: np.random.Generator) -> None:
         """Hand arrived pedestrians a new goal (or stop them)."""
@@ -296,13 +326,55 @@ class SocialForceBehavior(HumanBehavior):
         if not arrived.any():
             return
         if self.config.new_goal_on_arrival:
-            index = np.flatnonzero(arrived)
-            xy = np.column_stack([positions[index].real, positions[index].imag])
-            goals = np.column_stack([self.goals[index].real, self.goals[index].imag])
-            new = self.scenario.new_goals(rng, xy, goals)
-            self.goals[index] = new[:, 0] + 1j * new[:, 1]
+            self._new_goals(np.flatnonzero(arrived), positions, rng, self.scenario.new_goals)
         else:
             self.desired_speeds[arrived] = 0.0
+
+    def _new_goals(
+        self,
+        index: np.ndarray,
+        positions: np.ndarray,
+        rng: np.random.Generator,
+        draw: Callable[[np.random.Generator, np.ndarray, np.ndarray], np.ndarray],
+    ) -> None:
+        """Replace the goals of pedestrians ``index`` by ``draw(rng, xy [k, 2], goals [k, 2])``."""
+        xy = np.column_stack([positions[index].real, positions[index].imag])
+        goals = np.column_stack([self.goals[index].real, self.goals[index].imag])
+        new = draw(rng, xy, goals)
+        self.goals[index] = new[:, 0] + 1j * new[:, 1]
+
+    def _targets(self, positions: np.ndarray) -> np.ndarray:
+        if self._plain_targets:
+            return self.goals
+        return self.scenario.steering_targets(positions, self.goals)
+
+    def _speeds(self, positions: np.ndarray) -> np.ndarray:
+        if self.config.new_goal_on_arrival:
+            return self.desired_speeds
+        # slow down to stand at the goal
+        closeness = np.abs(self.goals - positions) * (1.0 / ARRIVAL_SLOWDOWN_M)
+        return self.desired_speeds * np.minimum(closeness, 1.0)
+
+
+@register_behavior
+class SocialForceBehavior(GoalSeekingBehavior):
+    """Every pedestrian walks to its goal under the Helbing & Molnár social force.
+
+    Goals and arrivals as in :class:`GoalSeekingBehavior`.
+    """
+
+    name = "social_force"
+
+    def reset(self, scenario: Scenario, layout: ScenarioLayout, rng: np.random.Generator) -> None:
+        """Take goals from ``layout`` and draw desired speeds from ``rng``."""
+        super().reset(scenario, layout, rng)
+        num_robots = len(layout.robot_starts)
+        self.crowd = SocialForceCrowd(self.config, layout, num_robots)
+        self.crowd.prepare(self.num_humans)
+        self.max_speeds = self.preferred_speeds * self.config.social_force.max_speed_factor
+        self._all = np.ones(self.num_humans, dtype=bool)
+        self._sources = np.ones(num_robots + self.num_humans, dtype=bool)
+        self.crowd.update_pairs(self._all, self._sources, None)
 
     def target_velocities(self, state: AgentState, horizon: float) -> np.ndarray:
         """Social-force velocity of every pedestrian after ``horizon`` s."""
@@ -344,15 +416,3 @@ class SocialForceBehavior(HumanBehavior):
             force_scale,
             out,
         )
-
-    def _targets(self, positions: np.ndarray) -> np.ndarray:
-        if self._plain_targets:
-            return self.goals
-        return self.scenario.steering_targets(positions, self.goals)
-
-    def _speeds(self, positions: np.ndarray) -> np.ndarray:
-        if self.config.new_goal_on_arrival:
-            return self.desired_speeds
-        # slow down to stand at the goal
-        closeness = np.abs(self.goals - positions) * (1.0 / ARRIVAL_SLOWDOWN_M)
-        return self.desired_speeds * np.minimum(closeness, 1.0)

@@ -84,6 +84,52 @@ class SocialForceConfig:
 
 
 @dataclass
+class OrcaConfig:
+    """Constants of ORCA pedestrians (behaviour ``"orca"``, RVO2 through the ``pyrvo`` package).
+
+    Defaults are CrowdNav's human policy: vita-epfl/CrowdNav ``crowd_sim/envs/policy/orca.py``
+    (commit ba7d954) sets neighbour distance 10 m, 10 neighbours, time horizons 5 s and 5 s,
+    radius 0.3 m, maximum speed 1 m/s and safety space 0, and ``crowd_nav/configs/env.config``
+    (commit b8d7979) gives humans ``v_pref = 1`` and ``randomize_attributes = false``. The planning
+    radius is the body radius ``CrowdConfig.human_radius`` (0.3 m by default) plus 0.01 m plus
+    ``safety_space``, as in CrowdNav. CrowdNav++ (Shuijing725/CrowdNav_Prediction_AttnGraph,
+    ``crowd_nav/configs/config.py``, commit c24d1ed) uses ``safety_space = 0.15``,
+    ``random_goal_changing = True`` with ``goal_change_chance = 0.5``, checked whenever the
+    episode time is a multiple of 5 s (``crowd_sim/envs/crowd_sim.py``, commit 9a860be), and
+    ``randomize_attributes = True``, which draws ``v_pref`` from U(0.5, 1.5) m/s
+    (``crowd_sim/envs/utils/agent.py``): ``v_pref_spread = 0.5`` here.
+    """
+
+    neighbor_dist: float = 10.0  # [m] centre distance within which others are considered
+    max_neighbors: int = 10  # at most this many nearest others are considered
+    time_horizon: float = 5.0  # [s] velocities are collision-free this long against agents
+    time_horizon_obst: float = 5.0  # [s] ... and this long against walls and obstacles
+    v_pref: float = 1.0  # [m/s] preferred (and maximum) walking speed
+    v_pref_spread: float = 0.0  # [m/s] v_pref drawn from U(v_pref -+ this) (CrowdNav++: 0.5)
+    safety_space: float = 0.0  # [m] added to every planning radius (CrowdNav++: 0.15)
+    random_goal_changes: bool = False  # change goals mid-walk at random (CrowdNav++: True)
+    goal_change_chance: float = 0.5  # probability per pedestrian at each change time
+    goal_change_period: float = 5.0  # [s] change times are the multiples of this
+
+    def __post_init__(self) -> None:
+        _check_positive(
+            self, ("neighbor_dist", "time_horizon", "time_horizon_obst", "goal_change_period")
+        )
+        _check_positive(self, ("v_pref_spread", "safety_space"), allow_zero=True)
+        if self.max_neighbors < 1:
+            raise ConfigError(f"OrcaConfig.max_neighbors must be >= 1, got {self.max_neighbors}")
+        if not 0.0 < self.v_pref - self.v_pref_spread <= self.v_pref:
+            raise ConfigError(
+                f"OrcaConfig: v_pref - v_pref_spread must be > 0 m/s, got v_pref={self.v_pref} "
+                f"and v_pref_spread={self.v_pref_spread}"
+            )
+        if not 0.0 <= self.goal_change_chance <= 1.0:
+            raise ConfigError(
+                f"OrcaConfig.goal_change_chance must be in [0, 1], got {self.goal_change_chance}"
+            )
+
+
+@dataclass
 class LayoutConfig:
     """Sizes of the built-in scenarios."""
 
@@ -132,6 +178,9 @@ class CrowdConfig:
     """
 
     scenario: str = "circle_crossing"  # a name from available_scenarios()
+    # how simulated pedestrians move: a behaviour name ("social_force", "orca"); replay
+    # scenarios replay their recording instead
+    behavior: str = "social_force"
     num_humans: int = 5  # pedestrians (replay scenarios take theirs from the recording)
     num_robots: int = 1  # robots (reset(num_robots=...) overrides it)
     dt: float = 0.4  # [s] control step (the forecaster's frame period by default)
@@ -139,6 +188,10 @@ class CrowdConfig:
     force_updates: int = 4  # behaviour (social-force) evaluations per control step (every sub-step)
     frame_period: float = 0.4  # [s] period of the history frames handed to the forecaster
     history_frames: int = 20  # frames kept in the history ring buffer
+    # [s] simulated scenes: the crowd walks at least this long, robots absent, before the episode
+    # starts, so that forecasters see walked histories (3.2 s = 8 frame periods); 0 disables it.
+    # Replay starts from the recording's past instead (see CrowdSimulation.reset).
+    burn_in: float = 3.2
     human_radius: float = 0.3  # [m]
     robot_radius: float = 0.3  # [m]
     human_mass: float = 80.0  # [kg] (HM95's typical pedestrian)
@@ -148,6 +201,7 @@ class CrowdConfig:
     new_goal_on_arrival: bool = True  # an arrived pedestrian gets a new goal (else it stops)
     spawn_clearance: float = 0.1  # [m] extra gap between spawned bodies and to walls
     social_force: SocialForceConfig = field(default_factory=SocialForceConfig)
+    orca: OrcaConfig = field(default_factory=OrcaConfig)
     layout: LayoutConfig = field(default_factory=LayoutConfig)
     replay: ReplayConfig = field(default_factory=ReplayConfig)
 
@@ -163,6 +217,11 @@ class CrowdConfig:
         for name in ("physics_substeps", "force_updates", "history_frames"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"CrowdConfig.{name} must be >= 1, got {getattr(self, name)}")
+        _check_positive(self, ("burn_in",), allow_zero=True)
+        if self.behavior != "social_force":  # the default needs no registry look-up
+            from crowdnav_geo.crowd.behavior import check_behavior_name
+
+            check_behavior_name(self.behavior)
 
     @property
     def physics_dt(self) -> float:

@@ -51,11 +51,20 @@ class Scenario(ABC):
         """Point each pedestrian walks towards now (complex ``[H]`` m); the default is its goal."""
         return goals
 
+    def random_goals(
+        self, rng: np.random.Generator, positions: np.ndarray, goals: np.ndarray
+    ) -> np.ndarray:
+        """Goals ``[k, 2]`` m for pedestrians that change their mind mid-walk.
+
+        The default hands out the goals of an arrival (:meth:`new_goals`).
+        """
+        return self.new_goals(rng, positions, goals)
+
     def make_behavior(self) -> HumanBehavior:
-        """The pedestrian behaviour this scenario runs (social force unless overridden)."""
+        """The pedestrian behaviour this scenario runs: ``config.behavior`` unless overridden."""
         from crowdnav_geo.crowd.behavior import make_behavior
 
-        return make_behavior("social_force", self.config)
+        return make_behavior(self.config.behavior, self.config)
 
     def _place(
         self,
@@ -177,6 +186,15 @@ class CircleCrossingScenario(Scenario):
         """Walk back across the circle from where they are, with fresh noise."""
         noise = self.config.layout.spawn_noise
         return np.asarray(-positions + rng.uniform(-noise, noise, size=positions.shape))
+
+    def random_goals(
+        self, rng: np.random.Generator, positions: np.ndarray, goals: np.ndarray
+    ) -> np.ndarray:
+        """A uniform point on the circle, with spawn noise (CrowdNav++'s random goal change)."""
+        radius, noise = self.config.layout.circle_radius, self.config.layout.spawn_noise
+        angle = rng.uniform(0.0, 2 * math.pi, size=len(positions))
+        jitter = rng.uniform(-noise, noise, size=positions.shape)
+        return radius * np.column_stack([np.cos(angle), np.sin(angle)]) + jitter
 
 
 @register_scenario
