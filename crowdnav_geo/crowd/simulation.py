@@ -270,7 +270,13 @@ class CrowdSimulation:
                 if any_kinematic:
                     ahead = behavior.kinematic_positions(world.time + h)
                     humans = velocities[r:]
-                    humans[kinematic] = (ahead[kinematic] - self._positions[r:][kinematic]) / h
+                    # Only those present now and after the sub-step walk to their recorded
+                    # position; one entering or leaving stands still and is teleported after the
+                    # sub-step (walking in from its parking place would be a 1e5 m/s body that
+                    # throws whatever it touches across the scene).
+                    walking = kinematic & self._present & behavior.present(world.time + h)
+                    humans[kinematic] = 0.0
+                    humans[walking] = (ahead[walking] - self._positions[r:][walking]) / h
                 previous = self._positions
                 self._positions, self._velocities = world.advance(velocities, forces)
                 if behavior.changes_presence:

@@ -12,11 +12,19 @@ the tens of microseconds.
 Contacts are reported through ``space.on_collision(..., begin=...)``: a :class:`Collision` is
 recorded when two shapes *start* touching, so a robot pressed against a pedestrian for several
 steps is one collision, reported on the sub-step it began.
+
+Speeds are bounded: after every sub-step a dynamic body faster than ``max_speed`` (15 m/s by
+default, far above any walking or commanded speed) is slowed to it, so a contact impulse can never
+throw a body across the scene. A world can be pickled and deep-copied (``copy.deepcopy``): the
+batch buffers are rebuilt on load, and every shape carries its owner, so the copy reports the same
+collisions. pymunk does not keep its contact cache in a copy; a copy made while bodies touch starts
+their contact afresh (a touching pair reports a new collision at the copy's first sub-step).
 """
 
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any, Literal
@@ -36,6 +44,9 @@ COLLISION_SLOP_M = (
 OVERLAP_CORRECTION = (
     0.9  # fraction of an overlap pymunk removes per sub-step (default ~0.7 at 0.2 s)
 )
+MAX_BODY_SPEED_MS = 15.0  # [m/s] dynamic bodies are slowed to this after every sub-step
+#: Attribute every shape of a world carries: ``(AgentKind, index among its kind)``.
+OWNER_ATTRIBUTE = "crowdgeo_owner"
 
 
 _READ_FIELDS = pymunk_batch.BodyFields.POSITION | pymunk_batch.BodyFields.VELOCITY
@@ -79,42 +90,134 @@ class Collision:
     time: float
 
 
+class _CollisionRecorder:
+    """The ``begin`` callback of every pair of kinds: records :class:`Collision` s.
+
+    A separate object (not a bound method of :class:`World`) so that the space does not point back
+    at its world: a world is freed by reference counting, without waiting for the cycle collector.
+    """
+
+    def __init__(self) -> None:
+        self.collisions: list[Collision] = []
+        self.time_end = 0.0  # [s] end of the sub-step being stepped
+
+    def __call__(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
+        shape_a, shape_b = arbiter.shapes
+        body_a, body_b = shape_a.body, shape_b.body
+        if (
+            body_a is not None
+            and body_b is not None
+            and body_a.body_type != _DYNAMIC
+            and body_b.body_type != _DYNAMIC
+        ):
+            # Two replayed (kinematic) pedestrians may overlap in the recording: not a collision.
+            arbiter.process_collision = False
+            return
+        _, index_a = getattr(shape_a, OWNER_ATTRIBUTE)
+        _, index_b = getattr(shape_b, OWNER_ATTRIBUTE)
+        if data in ("robot-robot", "human-human") and index_a > index_b:
+            index_a, index_b = index_b, index_a
+        self.collisions.append(Collision(data, index_a, index_b, self.time_end))
+
+
+class _BufferPool:
+    """``pymunk.batch.Buffer`` s shared by every world of the process.
+
+    pymunk allocates a buffer's C arrays and never frees them, so a world made per episode would
+    leak them; buffers go back to the pool when their world is freed. Read buffers (grown by pymunk)
+    and write buffers (pointed at numpy memory) are kept apart: pymunk must never grow the latter.
+    """
+
+    def __init__(self) -> None:
+        self.free: dict[str, list[pymunk_batch.Buffer]] = {"read": [], "write": []}
+
+    def take(self, kind: str) -> pymunk_batch.Buffer:
+        """A cleared buffer of ``kind`` ("read" or "write")."""
+        free = self.free[kind]
+        buffer = free.pop() if free else pymunk_batch.Buffer()
+        buffer.clear()
+        return buffer
+
+    def give(self, kind: str, buffer: pymunk_batch.Buffer) -> None:
+        """Return a buffer once nothing uses it."""
+        self.free[kind].append(buffer)
+
+
+_BUFFERS = _BufferPool()
+
+
 class World:
     """A pymunk space stepped at a fixed physics sub-step.
 
     Args:
         physics_dt: Sub-step length [s]; the caller steps ``physics_dt`` at a time.
         solver_iterations: pymunk solver iterations per sub-step.
+        max_speed: [m/s] a dynamic body faster than this after a sub-step is slowed to it.
 
     Raises:
-        ConfigError: ``physics_dt`` is not a positive finite number.
+        ConfigError: ``physics_dt`` or ``max_speed`` is not a positive finite number.
     """
 
-    def __init__(self, physics_dt: float, *, solver_iterations: int = 10) -> None:
+    def __init__(
+        self,
+        physics_dt: float,
+        *,
+        solver_iterations: int = 10,
+        max_speed: float = MAX_BODY_SPEED_MS,
+    ) -> None:
         if not (math.isfinite(physics_dt) and physics_dt > 0):
             raise ConfigError(f"physics_dt must be a positive number of seconds, got {physics_dt}")
+        if not (math.isfinite(max_speed) and max_speed > 0):
+            raise ConfigError(f"max_speed must be a positive number of m/s, got {max_speed}")
         self.physics_dt = float(physics_dt)
+        self.max_speed = float(max_speed)
+        self._max_speed_sq = self.max_speed**2
         self.space = pymunk.Space()
         self.space.iterations = solver_iterations
         self.space.collision_slop = COLLISION_SLOP_M
         self.space.collision_bias = (1.0 - OVERLAP_CORRECTION) ** (1.0 / self.physics_dt)
         self.time = 0.0
-        self.collisions: list[Collision] = []
+        self._recorder = _CollisionRecorder()
         self._bodies: list[pymunk.Body] = []
         self.num_rows = 0  # agents (robots and humans) in the world
         self._kinds: list[AgentKind] = []
         self._kind_index: list[int] = []
         self._kind_counts = {AgentKind.ROBOT: 0, AgentKind.HUMAN: 0, AgentKind.WALL: 0}
-        self._shape_owner: dict[int, tuple[AgentKind, int]] = {}
         self._masses = np.zeros(0)
-        self._read_buffer = pymunk_batch.Buffer()
-        self._write_buffer = pymunk_batch.Buffer()
         self._write_array = np.zeros((0, 2), dtype=np.complex128)
         self._native_rows: np.ndarray | None = None
         self._substeps = 0
-        self._order_dirty = True
+        self._attach_buffers()
         for (kind_a, kind_b), name in _PAIR_KINDS.items():
-            self.space.on_collision(kind_a, kind_b, begin=self._on_begin, data=name)
+            self.space.on_collision(kind_a, kind_b, begin=self._recorder, data=name)
+
+    def _attach_buffers(self) -> None:
+        """Take batch buffers from the pool; they go back when this world is freed."""
+        self._read_buffer = _BUFFERS.take("read")
+        self._write_buffer = _BUFFERS.take("write")
+        weakref.finalize(self, _BUFFERS.give, "read", self._read_buffer)
+        weakref.finalize(self, _BUFFERS.give, "write", self._write_buffer)
+        self._order_dirty = True
+
+    @property
+    def collisions(self) -> list[Collision]:
+        """Collisions recorded since the last :meth:`pop_collisions`."""
+        return self._recorder.collisions
+
+    # ------------------------------------------------------------------ copying
+    def __getstate__(self) -> dict[str, Any]:
+        """Everything but the batch buffers and their raw C handles (rebuilt on load)."""
+        state = self.__dict__.copy()
+        for name in ("_read_buffer", "_write_buffer", "_io", "_native_rows"):
+            state.pop(name, None)
+        state["_write_array"] = np.zeros((0, 2), dtype=np.complex128)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Restore a pickled or copied world with fresh batch buffers."""
+        self.__dict__.update(state)
+        self._native_rows = None
+        self._attach_buffers()
 
     # ------------------------------------------------------------------ building
     def add_walls(self, segments: np.ndarray, polygons: list[np.ndarray] | None = None) -> None:
@@ -131,7 +234,7 @@ class World:
             shape.collision_type = AgentKind.WALL
             shape.friction = 0.0
             shape.elasticity = 0.0
-            self._shape_owner[id(shape)] = (AgentKind.WALL, self._kind_counts[AgentKind.WALL])
+            setattr(shape, OWNER_ATTRIBUTE, (AgentKind.WALL, self._kind_counts[AgentKind.WALL]))
             self._kind_counts[AgentKind.WALL] += 1
         self.space.add(*shapes)
 
@@ -169,7 +272,7 @@ class World:
             shape.collision_type = kind
             shape.friction = 0.0
             shape.elasticity = 0.0
-            self._shape_owner[id(shape)] = (kind, self._kind_counts[kind])
+            setattr(shape, OWNER_ATTRIBUTE, (kind, self._kind_counts[kind]))
             self._bodies.append(body)
             self._kinds.append(kind)
             self._kind_index.append(self._kind_counts[kind])
@@ -230,7 +333,6 @@ class World:
         # Fast path: agents first, in row order (what pymunk does unless bodies change type).
         self._native_rows = None if prefix else native_rows
         self._write_array = np.zeros((len(native_ids), 2), dtype=np.complex128)
-        self._write_buffer = pymunk_batch.Buffer()
         self._write_buffer.set_float_buf(self._write_array.view(np.float64).reshape(-1))
         self._io = _BatchIO(self.space, self._read_buffer, self._write_buffer)
         self._order_dirty = False
@@ -255,7 +357,9 @@ class World:
             state = np.empty((self.num_rows, 2), dtype=np.complex128)
             agents = self._native_rows >= 0
             state[self._native_rows[agents]] = native[agents]
-        return state[:, 0].copy(), state[:, 1].copy()
+        velocities = state[:, 1].copy()
+        self._limit_speeds(velocities)
+        return state[:, 0].copy(), velocities
 
     def substep(self, velocities: np.ndarray, forces: np.ndarray) -> None:
         """Set every agent's velocity and force, then advance the space by ``physics_dt``.
@@ -279,9 +383,27 @@ class World:
             out[agents, 0] = velocities[self._native_rows[agents]]
             out[agents, 1] = forces[self._native_rows[agents]]
         self._io.write(self._write_buffer)
+        self._recorder.time_end = (self._substeps + 1) * self.physics_dt
         self._io.step(self.physics_dt)
         self._substeps += 1
         self.time = self._substeps * self.physics_dt
+
+    def _limit_speeds(self, velocities: np.ndarray) -> None:
+        """Slow dynamic bodies faster than :attr:`max_speed`, in pymunk and in ``velocities``.
+
+        Args:
+            velocities: complex ``[rows]`` m/s just read back, corrected in place.
+        """
+        if float(np.vdot(velocities, velocities).real) <= self._max_speed_sq:
+            return  # no body can be too fast (one comparison in the common case)
+        speeds_sq = velocities.real**2 + velocities.imag**2
+        for row in np.flatnonzero(speeds_sq > self._max_speed_sq).tolist():
+            body = self._bodies[row]
+            if body.body_type != _DYNAMIC:
+                continue  # kinematic bodies move as told
+            scale = self.max_speed / math.sqrt(speeds_sq[row])
+            velocities[row] *= scale
+            body.velocity = (velocities[row].real, velocities[row].imag)
 
     def advance(self, velocities: np.ndarray, forces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`substep` followed by :meth:`read_state_complex` (one call per sub-step).
@@ -289,8 +411,10 @@ class World:
         The common case (agents first in pymunk's order, fast I/O available) runs with the
         fewest Python operations, since at a handful of bodies they cost more than the physics.
         """
+        if self._order_dirty:
+            self._refresh_order()
         io = self._io
-        if self._order_dirty or self._native_rows is not None or not io.fast:
+        if self._native_rows is not None or not io.fast:
             self.substep(velocities, forces)
             return self.read_state_complex()
         out = self._write_array
@@ -298,11 +422,14 @@ class World:
         out[:n, 0] = velocities
         out[:n, 1] = forces
         io.write(self._write_buffer)
+        self._recorder.time_end = (self._substeps + 1) * self.physics_dt
         io.step(self.physics_dt)
         self._substeps += 1
         self.time = self._substeps * self.physics_dt
         native = io.read(self._read_buffer)
-        return native[:n, 0].copy(), native[:n, 1].copy()
+        velocities = native[:n, 1].copy()
+        self._limit_speeds(velocities)
+        return native[:n, 0].copy(), velocities
 
     @property
     def masses(self) -> np.ndarray:
@@ -311,27 +438,9 @@ class World:
 
     def pop_collisions(self) -> list[Collision]:
         """Return the collisions recorded since the last call and forget them."""
-        collisions, self.collisions = self.collisions, []
+        recorder = self._recorder
+        collisions, recorder.collisions = recorder.collisions, []
         return collisions
-
-    # ------------------------------------------------------------------ callbacks
-    def _on_begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
-        shape_a, shape_b = arbiter.shapes
-        body_a, body_b = shape_a.body, shape_b.body
-        if (
-            body_a is not None
-            and body_b is not None
-            and body_a.body_type != _DYNAMIC
-            and body_b.body_type != _DYNAMIC
-        ):
-            # Two replayed (kinematic) pedestrians may overlap in the recording: not a collision.
-            arbiter.process_collision = False
-            return
-        _, index_a = self._shape_owner[id(shape_a)]
-        _, index_b = self._shape_owner[id(shape_b)]
-        if data in ("robot-robot", "human-human") and index_a > index_b:
-            index_a, index_b = index_b, index_a
-        self.collisions.append(Collision(data, index_a, index_b, self.time + self.physics_dt))
 
 
 def _as_xy(values: np.ndarray) -> np.ndarray:
