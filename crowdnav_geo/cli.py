@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 from crowdnav_geo._version import __version__
 from crowdnav_geo.errors import CrowdGeoError
+from crowdnav_geo.scripting import Parser
 
 #: Modules that contribute sub-commands, in the order ``--help`` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
@@ -24,8 +25,12 @@ COMMAND_MODULES: tuple[str, ...] = (
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """Return the ``crowdgeo`` argument parser with every command group attached."""
-    parser = argparse.ArgumentParser(
+    """Return the ``crowdgeo`` argument parser with every command group attached.
+
+    Every (sub-)parser is a :class:`~crowdnav_geo.scripting.Parser`: ``--help`` shows each
+    option's default.
+    """
+    parser = Parser(
         prog="crowdgeo",
         description="Crowd navigation: simulate crowds, forecast pedestrians, train robots.",
     )
@@ -37,7 +42,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``crowdgeo`` with ``argv`` (default: ``sys.argv[1:]``) and return the exit code."""
+    """Run ``crowdgeo`` with ``argv`` (default: ``sys.argv[1:]``) and return the exit code.
+
+    Bad input (a :class:`~crowdnav_geo.errors.CrowdGeoError`: unknown name, bad config, missing
+    data) ends in one ``crowdgeo: error: ...`` message and exit code 2, as argparse's own errors do;
+    a file that cannot be read or written (:class:`OSError`) in one such message and exit code 1.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
@@ -45,6 +55,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CrowdGeoError as error:
         print(f"crowdgeo: error: {error}", file=sys.stderr)
         return 2
+    except OSError as error:
+        print(f"crowdgeo: error: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("crowdgeo: interrupted", file=sys.stderr)
+        return 130
     return int(code or 0)
 
 

@@ -14,24 +14,28 @@ DEFAULT_GIF = "crowdgeo_demo.gif"
 
 def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Attach ``crowdgeo demo``."""
+    from crowdnav_geo.scripting import plain_text
+
     parser = subparsers.add_parser(
         "demo",
         help="run CrowdGeo-v0 episodes with a prediction-aware planner; print metrics, save a GIF",
-        description=__doc__,
+        description=plain_text(__doc__),
     )
-    parser.add_argument(
-        "--env", default="CrowdGeo-v0", help="environment id (default: %(default)s)"
-    )
-    parser.add_argument("--episodes", type=int, default=3, help="episodes per forecaster (3)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (0)")
+    parser.add_argument("--env", default="CrowdGeo-v0", help="environment id (crowdgeo env list)")
+    parser.add_argument("--episodes", type=int, default=3, help="episodes per forecaster")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode")
     parser.add_argument(
         "--forecasters",
         default="gnn",
-        help="comma-separated forecasters to compare, e.g. gnn,constant_velocity,none (gnn)",
+        help="comma-separated forecasters to compare, e.g. gnn,constant_velocity,oracle,none",
     )
-    parser.add_argument("--planner", default="predictive", help="predictive or goal (predictive)")
-    parser.add_argument("--humans", type=int, default=None, help="number of humans (env default)")
-    parser.add_argument("--gif", default=DEFAULT_GIF, help="GIF of the first episode (%(default)s)")
+    parser.add_argument(
+        "--planner", default="predictive", help="planner name, e.g. predictive, goal"
+    )
+    parser.add_argument(
+        "--humans", type=int, default=None, help="number of humans (default: the env's own)"
+    )
+    parser.add_argument("--gif", default=DEFAULT_GIF, help="GIF of the first episode")
     parser.add_argument("--no-gif", action="store_true", help="do not render or write a GIF")
     parser.set_defaults(func=run)
 
@@ -39,7 +43,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
 def run(args: argparse.Namespace) -> int:
     """Run the demo and print the table."""
     import crowdnav_geo  # noqa: F401  (registers the ids)
-    from crowdnav_geo.envs.metrics import metrics_table
+    from crowdnav_geo.envs.metrics import TABLE_LEGEND, metrics_table
     from crowdnav_geo.errors import ConfigError
     from crowdnav_geo.policies.evaluation import compare_forecasters
 
@@ -59,6 +63,7 @@ def run(args: argparse.Namespace) -> int:
     )
     print(f"{args.env}: {args.episodes} episode(s) per forecaster, seeds from {args.seed}")
     print(metrics_table(rows))
+    print(TABLE_LEGEND)
     if gif:
         print(f"wrote {gif}")
     print(f"({time.perf_counter() - start:.1f} s)")

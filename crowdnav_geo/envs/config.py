@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from crowdnav_geo.config import apply_overrides
+from crowdnav_geo.config import apply_overrides, config_to_dict
 from crowdnav_geo.errors import ConfigError
 
 #: The forecaster's frame period: 12 future steps of 0.4 s = 4.8 s (ETH/UCY annotation rate).
@@ -208,23 +208,40 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 
 def make_env_config(
-    preset: str = "circle_crossing", overrides: Mapping[str, Any] | None = None
+    preset: str = "circle_crossing", overrides: Mapping[str, Any] | EnvConfig | None = None
 ) -> EnvConfig:
     """Build an :class:`EnvConfig` from a preset name and a dict of overrides.
 
     Args:
         preset: A key of :data:`PRESETS`.
-        overrides: Nested dict of field -> value applied on top of the preset.
+        overrides: Nested dict of field -> value applied on top of the preset, or a complete
+            :class:`EnvConfig` (e.g. from :func:`env_config_from_file`), which is used as it is
+            (a checked copy; ``preset`` is then ignored).
 
     Raises:
         ConfigError: Unknown preset, unknown key, or an impossible value.
     """
+    if isinstance(overrides, EnvConfig):
+        return apply_overrides(EnvConfig(), config_to_dict(overrides))
     if preset not in PRESETS:
         raise ConfigError(f"unknown preset {preset!r}; valid presets: {', '.join(sorted(PRESETS))}")
     config = apply_overrides(EnvConfig(), PRESETS[preset])
     if overrides:
         config = apply_overrides(config, _merge_crowd(config, overrides))
     return config
+
+
+def env_overrides(config: Mapping[str, Any] | EnvConfig | None) -> dict[str, Any]:
+    """``config`` as a plain overrides dict: a copy of a dict, every field of an :class:`EnvConfig`.
+
+    For code that passes a user's ``config`` on (to sub-processes, per-row copies): a complete
+    config's dict overrides every field of any preset, so the result builds the same config.
+    """
+    if config is None:
+        return {}
+    if isinstance(config, EnvConfig):
+        return config_to_dict(config)
+    return dict(config)
 
 
 def _merge_crowd(config: EnvConfig, overrides: Mapping[str, Any]) -> dict[str, Any]:
@@ -263,7 +280,12 @@ def load_env_config(path: str | Path) -> dict[str, Any]:
 
 
 def env_config_from_file(path: str | Path) -> EnvConfig:
-    """Build an :class:`EnvConfig` from a scenario TOML file; keys are checked as for dicts."""
+    """Build an :class:`EnvConfig` from a scenario TOML file; keys are checked as for dicts.
+
+    The file's ``preset`` (default ``circle_crossing``) is the base; its other keys override it.
+    Pass the result as ``gym.make("CrowdGeo-Doorway-v0", config=env_config_from_file(path))``:
+    a complete config is used as it is, whatever the id's preset.
+    """
     data = load_env_config(path)
     preset = data.pop("preset", "circle_crossing")
     try:

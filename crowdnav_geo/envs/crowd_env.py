@@ -91,7 +91,9 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
     is a nested dict of :class:`~crowdnav_geo.envs.config.EnvConfig` overrides (an unknown key
     raises :class:`~crowdnav_geo.errors.ConfigError` naming it); ``reset(options={"config":
     {...}})`` changes it for the following episodes (except the ``observation``/``action`` sections,
-    which fix the spaces). ``preset`` picks the base config (the registered ids set it).
+    which fix the spaces). ``preset`` picks the base config (the registered ids set it). ``config``
+    may also be a complete :class:`~crowdnav_geo.envs.config.EnvConfig`, e.g. a scenario file's
+    ``env_config_from_file("envs/doorway.toml")``, used as it is.
     ``warmup_time`` [s] lets the crowd walk (robot waiting) before the episode starts.
 
     ## Version History
@@ -102,7 +104,7 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
 
     def __init__(
         self,
-        config: Mapping[str, Any] | None = None,
+        config: Mapping[str, Any] | EnvConfig | None = None,
         render_mode: str | None = None,
         preset: str = "circle_crossing",
     ) -> None:

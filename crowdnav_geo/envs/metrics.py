@@ -206,6 +206,34 @@ def aggregate_episodes(episodes: Iterable[Mapping[str, Any]]) -> dict[str, float
     }
 
 
+def wilson_interval(
+    successes: int, trials: int, z: float = 1.959963984540054
+) -> tuple[float, float]:
+    """Wilson score interval of a success rate (95 % by default).
+
+    Args:
+        successes: Episodes that succeeded (or collided, ...), ``0 <= successes <= trials``.
+        trials: Episodes run, ``> 0``.
+        z: Standard-normal quantile of the two-sided level (1.96 for 95 %).
+
+    Returns:
+        ``(low, high)``, both in [0, 1].
+
+    Example:
+        >>> [round(v, 3) for v in wilson_interval(388, 500)]
+        [0.737, 0.81]
+    """
+    if trials <= 0 or not 0 <= successes <= trials:
+        raise ValueError(
+            f"wilson_interval needs 0 <= successes <= trials > 0, got {successes}/{trials}"
+        )
+    p = successes / trials
+    denominator = 1.0 + z * z / trials
+    centre = (p + z * z / (2.0 * trials)) / denominator
+    half = z * math.sqrt(p * (1.0 - p) / trials + z * z / (4.0 * trials * trials)) / denominator
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
 TABLE_COLUMNS = (
     ("success_rate", "Success", "{:.2f}"),
     ("collision_rate", "Collision", "{:.2f}"),
@@ -218,6 +246,15 @@ TABLE_COLUMNS = (
     ("forecast_ade", "ADE [m]", "{:.3f}"),
     ("forecast_fde", "FDE [m]", "{:.3f}"),
     ("forecast_pairs_scored", "Scored", "{:.0f}"),
+)
+
+
+#: One-line legend of :func:`metrics_table`'s columns, printed under it by the CLI.
+TABLE_LEGEND = (
+    "Success/Collision/Timeout: share of episodes; Nav. time, Path: means over successful "
+    "episodes; Disc. freq.: share of steps with a human closer than the discomfort distance; "
+    "Intrusion: share of steps inside a forecast human disc; Min sep.: mean of each episode's "
+    "closest clearance; ADE/FDE: mean forecast error over Scored (forecast, pedestrian) pairs."
 )
 
 

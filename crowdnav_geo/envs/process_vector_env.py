@@ -19,6 +19,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from crowdnav_geo.envs.config import EnvConfig, env_overrides
 from crowdnav_geo.envs.vector_env import BatchedForecastVectorEnv, expand_seeds
 
 
@@ -86,7 +87,7 @@ class ProcessBatchedVectorEnv(VectorEnv[Any, Any, Any]):
         num_envs: int,
         num_workers: int = 2,
         env_id: str = "CrowdGeo-v0",
-        config: Mapping[str, Any] | None = None,
+        config: Mapping[str, Any] | EnvConfig | None = None,
         preset: str | None = None,
         context: str = "spawn",
     ) -> None:
@@ -97,7 +98,11 @@ class ProcessBatchedVectorEnv(VectorEnv[Any, Any, Any]):
         self.num_envs = num_envs
         base, extra = divmod(num_envs, num_workers)
         self.sizes = [base + (1 if w < extra else 0) for w in range(num_workers)]
-        kwargs: dict[str, Any] = {"env_id": env_id, "config": dict(config or {}), "preset": preset}
+        kwargs: dict[str, Any] = {
+            "env_id": env_id,
+            "config": env_overrides(config),
+            "preset": preset,
+        }
         probe = BatchedForecastVectorEnv(1, **kwargs)  # for the spaces, in this process
         self.single_observation_space = probe.single_observation_space
         self.single_action_space = probe.single_action_space

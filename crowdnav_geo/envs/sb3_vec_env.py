@@ -21,6 +21,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
+from crowdnav_geo.envs.config import EnvConfig, env_overrides
 from crowdnav_geo.envs.crowd_env import CrowdGeoEnv
 from crowdnav_geo.envs.vector_env import forecast_envs
 
@@ -35,9 +36,12 @@ class BatchedForecastDummyVecEnv(DummyVecEnv):
     """
 
     def __init__(
-        self, num_envs: int, env_id: str = "CrowdGeo-v0", config: Mapping[str, Any] | None = None
+        self,
+        num_envs: int,
+        env_id: str = "CrowdGeo-v0",
+        config: Mapping[str, Any] | EnvConfig | None = None,
     ) -> None:
-        overrides = dict(config or {})
+        overrides = env_overrides(config)
         super().__init__([lambda: gym.make(env_id, config=overrides) for _ in range(num_envs)])
         self.crowd_envs: list[CrowdGeoEnv] = [env.unwrapped for env in self.envs]  # type: ignore[misc]
 

@@ -20,6 +20,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from crowdnav_geo.envs.config import EnvConfig
 from crowdnav_geo.envs.crowd_env import CrowdGeoEnv
 from crowdnav_geo.envs.forecasting import HumanForecast
 
@@ -44,7 +45,7 @@ class BatchedForecastVectorEnv(VectorEnv[Any, Any, Any]):
         self,
         num_envs: int,
         env_id: str = "CrowdGeo-v0",
-        config: Mapping[str, Any] | None = None,
+        config: Mapping[str, Any] | EnvConfig | None = None,
         preset: str | None = None,
     ) -> None:
         if num_envs < 1:
