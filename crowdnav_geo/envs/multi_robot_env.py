@@ -63,7 +63,7 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
     def __init__(
         self,
         num_robots: int = 3,
-        config: Mapping[str, Any] | None = None,
+        config: Mapping[str, Any] | EnvConfig | None = None,
         preset: str = "circle_crossing",
         render_mode: str | None = None,
     ) -> None:
