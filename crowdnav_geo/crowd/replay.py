@@ -176,6 +176,20 @@ class ReplayBehavior(HumanBehavior):
             self._at_time = time
         return self._at_value
 
+    def recorded_history(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The recording before the episode start (``times [T]`` s, negative, oldest first).
+
+        Returns:
+            ``(positions complex [T, H] m, present bool [T, H])``; absent pedestrians (before
+            their first recorded frame, or before the recording began) are parked.
+        """
+        positions = np.empty((len(times), self.num_humans), np.complex128)
+        present = np.empty((len(times), self.num_humans), bool)
+        for k, time in enumerate(np.asarray(times, np.float64)):
+            at, present[k] = self.tracks.at(self.start_time + float(time), self.columns)
+            positions[k] = np.where(present[k], at, self._parked)
+        return positions, present
+
     def present(self, time: float) -> np.ndarray:
         """Who is inside their recorded lifetime at ``time`` [s] since reset."""
         return self._recorded(time)[1].copy()

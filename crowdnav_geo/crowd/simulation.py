@@ -15,6 +15,7 @@ contact and reports it as a :class:`Collision`.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -32,6 +33,10 @@ from crowdnav_geo.sim.history import HistoryBuffer
 from crowdnav_geo.sim.world import AgentKind, Collision, World
 
 _TIME_EPS_S = 1e-9
+#: [s] the burn-in goes on at most this much longer while a pedestrian stands on a robot's start
+BURN_IN_EXTENSION_S = 10.0
+#: layouts drawn before giving up on a robot start that stays occupied after the burn-in
+BURN_IN_ATTEMPTS = 5
 
 
 @dataclass(frozen=True)
@@ -106,6 +111,7 @@ class CrowdSimulation:
             )
         self.scenario: Scenario = make_scenario(cfg.scenario, cfg)
         self._world: World | None = None
+        self._time_origin = 0.0  # world time [s] at which the episode began (after a burn-in)
         self.history = HistoryBuffer(cfg.history_frames, 0)
 
     # ------------------------------------------------------------------ episode
@@ -114,8 +120,17 @@ class CrowdSimulation:
         rng: np.random.Generator,
         num_robots: int | None = None,
         layout: ScenarioLayout | None = None,
+        *,
+        _attempt: int = 0,
     ) -> None:
-        """Build a new episode: walls, humans, robots and goals.
+        """Build a new episode: walls, humans, robots and goals; then its past.
+
+        Pedestrians start with a past, so that forecasters see real histories at the first step:
+        a replayed recording fills the history with its frames before the start; a simulated
+        crowd walks for ``config.burn_in`` seconds first (see :meth:`_burn_in`; the robots are
+        absent meanwhile, and the time restarts at 0 after it). Should a pedestrian still stand
+        on a robot's start after the burn-in and its extension, the layout is drawn again from
+        ``rng`` (up to ``BURN_IN_ATTEMPTS`` layouts), so the same ``rng`` gives the same episode.
 
         Args:
             rng: Source of every random draw of the episode (spawns, goals, speeds).
@@ -123,9 +138,12 @@ class CrowdSimulation:
             layout: Use this layout instead of drawing one from the scenario.
 
         Raises:
-            SimulationError: Spawns that cannot be placed, overlap, or goals inside walls.
+            SimulationError: Spawns that cannot be placed, overlap, or goals inside walls; a
+                robot's start occupied after the burn-in (of a given ``layout``, or of every
+                drawn one).
         """
         cfg = self.config
+        attempt, redraw = _attempt, layout is None
         num_robots = cfg.num_robots if num_robots is None else num_robots
         if num_robots < 0:
             raise ConfigError(f"num_robots must be >= 0, got {num_robots}")
@@ -167,10 +185,80 @@ class CrowdSimulation:
         self._positions, self._velocities = world.read_state_complex()
         self._command = np.zeros(self.num_robots, dtype=np.complex128)
         self._forces = np.zeros(world.num_rows, dtype=np.complex128)
+        self._time_origin = 0.0
         self.history = HistoryBuffer(cfg.history_frames, num_humans)
+        recorded = self._record_past(behavior)
         self.history.append(_xy(self._positions[self.num_robots :]), self._present)
         self._next_frame = cfg.frame_period
         self._cache: dict[str, Any] = {}
+        if not recorded and cfg.burn_in > 0.0 and not self._burn_in():
+            if not redraw or attempt + 1 >= BURN_IN_ATTEMPTS:
+                raise SimulationError(
+                    f"scenario {cfg.scenario!r}: a robot's start was still occupied by a "
+                    f"pedestrian after the burn-in ({cfg.burn_in} s + {BURN_IN_EXTENSION_S} s)"
+                    + (f" on {BURN_IN_ATTEMPTS} drawn layouts" if redraw else "")
+                )
+            self.reset(rng, num_robots, None, _attempt=attempt + 1)
+
+    def _record_past(self, behavior: HumanBehavior) -> bool:
+        """Fill the history with the behaviour's recorded past (replay); False if it has none."""
+        cfg = self.config
+        past = behavior.recorded_history(
+            -cfg.frame_period * np.arange(cfg.history_frames - 1, 0, -1)
+        )
+        if past is None:
+            return False
+        positions, present = past
+        for frame, seen in zip(positions, present, strict=True):
+            self.history.append(_xy(frame), seen)
+        return True
+
+    def _burn_in(self) -> bool:
+        """Walk the crowd before the episode, robots parked far away; then restart the time at 0.
+
+        Whole control steps run until at least ``config.burn_in`` has passed, the time lies on the
+        frame grid and every robot's start is clear of every present pedestrian by
+        ``robot_radius + human_radius + spawn_clearance``, for at most ``BURN_IN_EXTENSION_S``
+        more. Parked robots are more than 1e4 m from everyone: no pedestrian sees them, none
+        touches them, and they do not move. Collisions of the burn-in are dropped.
+
+        Returns:
+            False if a robot's start was still occupied at the end (nothing is reset then).
+        """
+        world = self._require_world()
+        cfg = self.config
+        r = self.num_robots
+        rows = np.arange(r)
+        starts = np.asarray(self.layout.robot_starts, np.float64).reshape(-1, 2)
+        world.teleport(rows, _xy(-1.0e4 - 10.0 * np.arange(r) - 1.0e4j))
+        self._positions, self._velocities = world.read_state_complex()
+        still = np.zeros((r, 2))
+        minimum = math.ceil(cfg.burn_in / cfg.dt - 1e-6)
+        limit = minimum + math.ceil(BURN_IN_EXTENSION_S / cfg.dt - 1e-6)
+        for steps in range(limit + 1):
+            if steps >= minimum:
+                frames = world.time / cfg.frame_period
+                aligned = abs(frames - round(frames)) < 1e-6
+                if (aligned or steps == limit) and self._starts_clear(starts):
+                    break
+            if steps == limit:
+                return False
+            self.step(still)
+        world.teleport(rows, starts)
+        world.pop_collisions()
+        self._positions, self._velocities = world.read_state_complex()
+        self._time_origin = world.time
+        self._cache.clear()
+        return True
+
+    def _starts_clear(self, starts: np.ndarray) -> bool:
+        """Whether every robot start ``[R, 2]`` m is clear of the present pedestrians."""
+        cfg = self.config
+        humans = self._positions[self.num_robots :][self._present]
+        if len(starts) == 0 or len(humans) == 0:
+            return True
+        gaps = np.abs((starts[:, 0] + 1j * starts[:, 1])[:, None] - humans[None, :])
+        return bool(gaps.min() >= cfg.robot_radius + cfg.human_radius + cfg.spawn_clearance)
 
     def _require_world(self) -> World:
         if self._world is None:
@@ -287,7 +375,11 @@ class CrowdSimulation:
         if not math.isfinite(abs(self._positions.sum())):
             self._raise_non_finite()
         self._cache.clear()
-        return world.pop_collisions()
+        collisions = world.pop_collisions()
+        if collisions and self._time_origin:  # world time -> episode time
+            origin = self._time_origin
+            collisions = [dataclasses.replace(c, time=c.time - origin) for c in collisions]
+        return collisions
 
     def _raise_non_finite(self) -> None:
         bad_rows = ~(np.isfinite(self._positions) & np.isfinite(self._velocities))
@@ -314,8 +406,8 @@ class CrowdSimulation:
     # ------------------------------------------------------------------ views
     @property
     def time(self) -> float:
-        """Simulation time since reset [s]."""
-        return self._require_world().time
+        """Episode time [s]: 0 at the end of :meth:`reset` (after any burn-in)."""
+        return self._require_world().time - self._time_origin
 
     @property
     def humans(self) -> HumanStates:

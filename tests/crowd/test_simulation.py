@@ -131,7 +131,8 @@ def _head_on(visible: bool) -> tuple[float, list]:
         robot_goals=np.array([[0.5, 3.0]]),
         desired_speeds=np.array([1.2]),
     )
-    sim = CrowdSimulation({"robot_visible": visible, "new_goal_on_arrival": False})
+    # no burn-in: the episode must start from this head-on layout
+    sim = CrowdSimulation({"robot_visible": visible, "new_goal_on_arrival": False, "burn_in": 0.0})
     sim.reset(np.random.default_rng(0), layout=layout)
     collisions, closest = [], np.inf
     for _ in range(20):
