@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+from pathlib import Path
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -18,9 +20,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "checksums shipped in the package, and write them atomically. Valid files already "
         "present are skipped.",
     )
-    fetch.add_argument("--source", help="base URL or local folder (default: the public source)")
+    fetch.add_argument(
+        "--source",
+        help="base URL, or a local folder holding all_data/, train/ and val/ "
+        "(default: the public source)",
+    )
     fetch.add_argument("--dest", help="destination folder (default: the user cache)")
-    fetch.add_argument("--timeout", type=float, default=30.0, help="network timeout [s]")
+    fetch.add_argument("--timeout", type=float, default=30.0, help="network timeout per file [s]")
     fetch.set_defaults(func=_run_fetch)
 
     stats = commands.add_parser(
@@ -54,11 +60,36 @@ def print_stats_table(root: str | None) -> None:
     print(stats_markdown(split_stats(root)))
 
 
+def data_root_or_fail(root: str | None) -> Path:
+    """The ETH/UCY folder the loader would read (``root``, ``$CROWDGEO_DATA``, the user cache).
+
+    Raises:
+        DatasetNotFoundError: Some of the 24 files are missing there; the message says how to get
+            them (``crowdgeo data fetch``, or ``CROWDGEO_DATA``).
+    """
+    from crowdnav_geo.data.fetch import data_not_found_message, missing_files
+    from crowdnav_geo.data.recordings import DATA_ENV_VAR, default_data_root
+    from crowdnav_geo.errors import DatasetNotFoundError
+
+    folder = default_data_root(root)
+    if missing_files(folder):
+        origin = (
+            "--root"
+            if root is not None
+            else f"${DATA_ENV_VAR}"
+            if os.environ.get(DATA_ENV_VAR)
+            else "the user cache"
+        )
+        raise DatasetNotFoundError(data_not_found_message([(origin, folder)]))
+    return folder
+
+
 def _run_stats(args: argparse.Namespace) -> int:
     from crowdnav_geo.data.stats import split_stats
 
+    root = str(data_root_or_fail(args.root))
     if args.json:
-        print(json.dumps(split_stats(args.root), indent=2))
+        print(json.dumps(split_stats(root), indent=2))
     else:
-        print_stats_table(args.root)
+        print_stats_table(root)
     return 0

@@ -12,11 +12,11 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from crowdnav_geo.data.recordings import default_cache_root
+from crowdnav_geo.data.recordings import DATA_ENV_VAR, default_cache_root
 from crowdnav_geo.errors import ChecksumError, DatasetError
 from crowdnav_geo.io import atomic_path
 
-#: The public source named in ``shared/spec/PAPER.md``; ``<source>/<part>/<file>`` is one file.
+#: The public source of the files (Social-STGCNN's repository); ``<source>/<part>/<file>`` is one.
 DEFAULT_SOURCE = (
     "https://raw.githubusercontent.com/abduallahmohamed/Social-STGCNN/master/datasets/raw"
 )
@@ -55,8 +55,27 @@ def _is_url(source: str) -> bool:
     return "://" in source
 
 
+@dataclass(frozen=True)
+class _Failure:
+    """One file that could not be fetched: its failure class and what happened."""
+
+    kind: str  # "connection", "http <code>", "interrupted", "missing", "checksum"
+    relative: str
+    detail: str
+
+
+class _FailedFile(Exception):
+    def __init__(self, failure: _Failure) -> None:
+        super().__init__(failure.detail)
+        self.failure = failure
+
+
 def _copy_one(source: str, relative: str, target: Path, expected: str, timeout: float) -> None:
-    """Copy or download one file to ``target`` atomically, checking its SHA-256 first."""
+    """Copy or download one file to ``target`` atomically, checking its SHA-256 first.
+
+    Raises:
+        _FailedFile: The file could not be fetched or did not match its checksum.
+    """
     digest = hashlib.sha256()
     with atomic_path(target) as tmp, open(tmp, "wb") as out:
         if _is_url(source):
@@ -71,23 +90,58 @@ def _copy_one(source: str, relative: str, target: Path, expected: str, timeout: 
                         received += len(chunk)
                 if announced is not None and received != int(announced):
                     raise http.client.IncompleteRead(b"", int(announced) - received)
-            except (urllib.error.URLError, http.client.HTTPException, OSError) as error:
-                message = f"download of {url} failed or was interrupted: {error!r}"
-                raise DatasetError(message) from error
+            except urllib.error.HTTPError as error:
+                detail = f"HTTP {error.code} {error.reason} for {url}"
+                raise _FailedFile(_Failure(f"http {error.code}", relative, detail)) from error
+            except urllib.error.URLError as error:  # no connection: DNS, refused, offline
+                detail = f"cannot reach {url}: {error.reason}"
+                raise _FailedFile(_Failure("connection", relative, detail)) from error
+            except (http.client.HTTPException, OSError) as error:
+                detail = f"download of {url} failed or was interrupted: {error!r}"
+                raise _FailedFile(_Failure("interrupted", relative, detail)) from error
         else:
             origin = Path(source) / relative
             if not origin.is_file():
-                raise DatasetError(f"{origin} does not exist in the source folder {source}")
+                detail = f"{origin} does not exist in the source folder {source}"
+                raise _FailedFile(_Failure("missing", relative, detail))
             with open(origin, "rb") as handle:
                 for chunk in iter(lambda: handle.read(CHUNK_BYTES), b""):
                     digest.update(chunk)
                     out.write(chunk)
         out.flush()
         if digest.hexdigest() != expected:
-            raise ChecksumError(
+            detail = (
                 f"checksum mismatch for {relative} from {source}: got {digest.hexdigest()}, "
                 f"expected {expected}; the file was not saved"
             )
+            raise _FailedFile(_Failure("checksum", relative, detail))
+
+
+#: Failure class -> what to try next, shown once under the class's line.
+_ADVICE = {
+    "connection": "offline or behind a firewall? Copy the files from a folder with the same "
+    "layout (all_data/, train/, val/): crowdgeo data fetch --source DIR",
+    "interrupted": "run the same command again: files already verified are skipped",
+    "missing": "--source DIR must hold all_data/, train/ and val/ with the 24 ETH/UCY files",
+    "checksum": "the source's files differ from the ETH/UCY release the package was made for; "
+    "use another copy (crowdgeo data fetch --source DIR)",
+}
+
+
+def _failure_report(failures: list[_Failure], not_attempted: list[str], total: int) -> str:
+    """One line per failure class (with its count, first file and advice), not one per file."""
+    lines = [f"{len(failures) + len(not_attempted)} of {total} ETH/UCY files failed:"]
+    kinds: dict[str, list[_Failure]] = {}
+    for failure in failures:
+        kinds.setdefault(failure.kind, []).append(failure)
+    for kind, group in kinds.items():
+        count = len(group) + (len(not_attempted) if kind == "connection" else 0)
+        names = ", ".join(f.relative for f in group[:3]) + (", ..." if len(group) > 3 else "")
+        skipped = " (the rest not tried)" if kind == "connection" and not_attempted else ""
+        lines.append(f"  {count} x {kind}{skipped}: {group[0].detail} [{names}]")
+        advice = _ADVICE.get(kind, "the server refused the file; try another --source")
+        lines.append(f"    -> {advice}")
+    return "\n".join(lines)
 
 
 def fetch_dataset(
@@ -100,7 +154,9 @@ def fetch_dataset(
 
     Files already present with the right checksum are skipped. Each file is written to a temporary
     name and renamed only once its checksum matches, so a corrupt or interrupted download leaves no
-    partial file behind. Every file is attempted; failures are raised together at the end.
+    partial file behind. Every file is attempted, except after a failure to connect at all (no
+    network, unknown host, refused): the remaining downloads would fail the same way. Failures are
+    raised together at the end, one line per failure class with what to try next.
 
     Args:
         source: A base URL (``<source>/<part>/<file>``) or a local folder with the same layout.
@@ -119,26 +175,54 @@ def fetch_dataset(
     source = source or DEFAULT_SOURCE
     folder = Path(dest) if dest is not None else default_cache_root()
     report = FetchReport()
-    failures: list[DatasetError] = []
-    for relative, expected in sorted(shipped_checksums().items()):
+    failures: list[_Failure] = []
+    not_attempted: list[str] = []
+    checksums = sorted(shipped_checksums().items())
+    for relative, expected in checksums:
         target = folder / relative
         if target.is_file() and file_sha256(target) == expected:
             report.skipped.append(relative)
             status = "skipped"
+        elif any(f.kind == "connection" for f in failures):
+            not_attempted.append(relative)
+            continue
         else:
             try:
                 _copy_one(source, relative, target, expected, timeout)
-            except DatasetError as error:
-                failures.append(error)
+            except _FailedFile as error:
+                failures.append(error.failure)
                 continue
             report.downloaded.append(relative)
             status = "downloaded"
         if on_file is not None:
             on_file(relative, status)
     if failures:
-        message = "; ".join(str(error) for error in failures)
-        kind = (
-            ChecksumError if all(isinstance(e, ChecksumError) for e in failures) else DatasetError
-        )
-        raise kind(f"{len(failures)} of {len(shipped_checksums())} files failed: {message}")
+        message = _failure_report(failures, not_attempted, len(checksums))
+        only_checksums = all(f.kind == "checksum" for f in failures)
+        raise (ChecksumError if only_checksums else DatasetError)(message)
     return report
+
+
+def missing_files(root: str | os.PathLike[str]) -> list[str]:
+    """The ETH/UCY files (relative paths, ``train/biwi_eth_train.txt``) absent under ``root``."""
+    folder = Path(root)
+    return [
+        relative for relative in sorted(shipped_checksums()) if not (folder / relative).is_file()
+    ]
+
+
+def data_not_found_message(looked_in: list[tuple[str, Path]]) -> str:
+    """What to do when no folder holds the ETH/UCY files.
+
+    Args:
+        looked_in: ``(where it came from, folder)`` of every place searched, in order.
+    """
+    places = "; ".join(
+        f"{origin}: {folder} ({len(missing_files(folder))} of 24 files missing)"
+        for origin, folder in looked_in
+    )
+    return (
+        f"ETH/UCY data not found (looked in {places}). Download it with `crowdgeo data fetch` "
+        f"(into {default_cache_root()}; offline: `crowdgeo data fetch --source DIR`), or set "
+        f"{DATA_ENV_VAR}=/path/to/eth_ucy, a folder holding all_data/, train/ and val/."
+    )

@@ -136,3 +136,33 @@ def test_cli_fetch_error_is_reported(tmp_path: Path, capsys: pytest.CaptureFixtu
     )
     assert code == 2
     assert "does not exist in the source folder" in capsys.readouterr().err
+
+
+def test_offline_fetch_reports_one_line_per_failure_class(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    dest = tmp_path / "cache"
+    assert main(["data", "fetch", "--source", "http://127.0.0.1:9", "--dest", str(dest)]) == 2
+    err = capsys.readouterr().err
+    lines = err.splitlines()
+    assert lines[0] == "crowdgeo: error: 24 of 24 ETH/UCY files failed:"
+    assert len(lines) == 3 and len(err) < 600, err  # not the same error 24 times
+    assert lines[1].startswith("  24 x connection (the rest not tried): cannot reach http://")
+    assert "crowdgeo data fetch --source DIR" in lines[2]
+    assert not list(dest.rglob("*.txt")) and not _leftovers(dest)
+
+
+def test_mixed_failures_are_grouped_by_class(data_root: Path, tmp_path: Path) -> None:
+    source = tmp_path / "source"
+    for part in ("all_data", "train"):  # val/ missing: 8 files
+        shutil.copytree(data_root / part, source / part)
+    with open(source / CORRUPT, "a") as handle:  # and one corrupt file
+        handle.write("9999\t1\t0.0\t0.0\n")
+    with pytest.raises(DatasetError) as info:
+        fetch_dataset(str(source), tmp_path / "cache")
+    assert not isinstance(info.value, ChecksumError)
+    lines = str(info.value).splitlines()
+    assert lines[0] == "9 of 24 ETH/UCY files failed:"
+    classes = sorted(line.split(":")[0].strip() for line in lines[1::2])
+    assert classes == ["1 x checksum", "8 x missing"]
+    assert len(lines) == 5 and all(line.startswith("    -> ") for line in lines[2::2])
