@@ -12,6 +12,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from crowdnav_geo.errors import ConfigError
+
 SPLIT_CHOICES = ("eth", "hotel", "univ", "zara1", "zara2")
 
 
@@ -34,15 +36,25 @@ def add_parser(subparsers: Any) -> None:
         "sim:<scenario>[+<scenario>...]:<behavior>:<first seed>-<last seed>, "
         "e.g. sim:circle_crossing+corridor:social_force:1000000-1000199",
     )
-    train.add_argument("--graph", default="complete")
-    train.add_argument("--kernel", default="inverse")
     train.add_argument(
-        "--kernel-on", default="displacements", choices=("displacements", "positions")
+        "--graph", default="complete", help="graph of the spatial edges (a graph registry name)"
     )
-    train.add_argument("--epochs", type=int, default=250)
-    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--kernel", default="inverse", help="edge weight kernel (registry name)")
+    train.add_argument(
+        "--kernel-on",
+        default="displacements",
+        choices=("displacements", "positions"),
+        help="what the kernel's distances are computed on",
+    )
+    train.add_argument("--epochs", type=int, default=250, help="training epochs")
+    train.add_argument("--seed", type=int, default=0, help="seed of weights and batch order")
     train.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
-    train.add_argument("--batching", default="bucket", choices=("bucket", "random"))
+    train.add_argument(
+        "--batching",
+        default="bucket",
+        choices=("bucket", "random"),
+        help="bucket: windows of similar pedestrian counts together; random: shuffled",
+    )
     train.add_argument("--rotate", action="store_true", help="random-rotation augmentation")
     train.add_argument(
         "--residual-cv",
@@ -59,44 +71,73 @@ def add_parser(subparsers: Any) -> None:
     train.add_argument("--out", required=True, help="run folder (weights.pt, card.json, last.pt)")
     train.add_argument("--tensorboard", default=None, help="TensorBoard log folder")
     train.add_argument("--no-evaluate", action="store_true", help="skip the test evaluation")
-    train.add_argument("--no-progress", action="store_true")
+    train.add_argument("--no-progress", action="store_true", help="no per-epoch progress lines")
     train.add_argument("--json", action="store_true", help="print the card as JSON")
     train.set_defaults(func=_train)
 
     evaluate = commands.add_parser("evaluate", help="best-of-N ADE/FDE on a test split")
-    evaluate.add_argument("--scene", default="eth", choices=SPLIT_CHOICES)
-    evaluate.add_argument("--part", default="test", choices=("train", "val", "test"))
+    evaluate.add_argument("--scene", default="eth", choices=SPLIT_CHOICES, help="split")
+    evaluate.add_argument(
+        "--part", default="test", choices=("train", "val", "test"), help="part of the split"
+    )
     source = evaluate.add_mutually_exclusive_group()
     source.add_argument("--weights", default=None, help="weights.pt (ours) or a reference .pth")
     source.add_argument(
         "--forecaster", default=None, help="registry name (default gnn with the deploy weights)"
     )
-    evaluate.add_argument("--samples", type=int, default=20)
-    evaluate.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    evaluate.add_argument("--json", action="store_true")
+    evaluate.add_argument("--samples", type=int, default=20, help="N of best-of-N")
+    evaluate.add_argument(
+        "--seeds", type=int, nargs="+", default=[0, 1, 2], help="sampling seeds, averaged"
+    )
+    evaluate.add_argument("--json", action="store_true", help="print JSON instead of text")
     evaluate.set_defaults(func=_evaluate)
 
     table = commands.add_parser("table", help="train + evaluate the paper's table (long)")
     table.add_argument("--rows", nargs="+", default=None, help="row keys (default: all)")
-    table.add_argument("--splits", nargs="+", default=list(SPLIT_CHOICES), choices=SPLIT_CHOICES)
-    table.add_argument("--epochs", type=int, default=250)
-    table.add_argument("--threads", type=int, default=1)
-    table.add_argument("--models-dir", default="models")
-    table.add_argument("--out", default="docs/results/forecast_table.md")
-    table.add_argument("--retrain", action="store_true")
+    table.add_argument(
+        "--splits",
+        nargs="+",
+        default=list(SPLIT_CHOICES),
+        choices=SPLIT_CHOICES,
+        help="held-out splits to run",
+    )
+    table.add_argument("--epochs", type=int, default=250, help="training epochs per model")
+    table.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
+    table.add_argument(
+        "--models-dir",
+        default="models",
+        help="one run folder per row and split; finished runs are reused",
+    )
+    table.add_argument("--out", default="docs/results/forecast_table.md", help="markdown table")
+    table.add_argument("--retrain", action="store_true", help="train again even finished runs")
     table.add_argument("--render-only", action="store_true", help="only rebuild the table")
-    table.add_argument("--json", action="store_true")
+    table.add_argument("--json", action="store_true", help="print JSON instead of the table")
     table.set_defaults(func=_table)
 
     plot = commands.add_parser("plot", help="the paper's Figure 1 / Figure 3 as PNG")
-    plot.add_argument("--figure", type=int, choices=(1, 3), required=True)
+    plot.add_argument(
+        "--figure", type=int, choices=(1, 3), required=True, help="1: the graphs; 3: forecasts"
+    )
     plot.add_argument("--out", required=True, help="PNG path")
-    plot.add_argument("--scene", default="univ", choices=SPLIT_CHOICES)
-    plot.add_argument("--window", type=int, default=None, help="test window index")
+    plot.add_argument("--scene", default="univ", choices=SPLIT_CHOICES, help="test split drawn")
+    plot.add_argument(
+        "--window",
+        type=int,
+        default=None,
+        help="test window index (default: the first with 4-9 pedestrians, all moving)",
+    )
     plot.add_argument("--weights", default=None, help="weights for Figure 3 (default: deploy)")
     plot.add_argument("--graph", default="fov", help="graph drawn in Figure 1")
-    plot.add_argument("--seed", type=int, default=0)
+    plot.add_argument("--seed", type=int, default=0, help="seed of the sampled futures")
     plot.set_defaults(func=_plot)
+
+
+def _json_arg(option: str, text: str) -> Any:
+    """``text`` parsed as JSON, else a :class:`ConfigError` naming ``option``."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as error:
+        raise ConfigError(f"{option}: not valid JSON ({error}): {text!r}") from error
 
 
 def _command() -> str:
@@ -140,7 +181,7 @@ def _train(args: argparse.Namespace) -> int:
         network=NetworkConfig(residual_cv=args.residual_cv),
     )
     if args.config:
-        config = apply_overrides(config, json.loads(args.config), where="--config")
+        config = apply_overrides(config, _json_arg("--config", args.config), where="--config")
     train_windows = split_windows(config.scene, "train")
     val_windows = split_windows(config.scene, "val")
     result = train(
@@ -193,7 +234,10 @@ def _evaluate(args: argparse.Namespace) -> int:
 def _table(args: argparse.Namespace) -> int:
     from crowdnav_geo.forecast.table import ROWS, render_table, row_by_key, run_table
 
-    rows = ROWS if args.rows is None else tuple(row_by_key(k) for k in args.rows)
+    try:
+        rows = ROWS if args.rows is None else tuple(row_by_key(k) for k in args.rows)
+    except KeyError as error:  # unknown row key: bad input, not a bug
+        raise ConfigError(f"--rows: {error.args[0]}") from error
 
     def rerender(*_: Any) -> None:
         render_table(args.models_dir, args.out)
