@@ -1,0 +1,93 @@
+"""The ``local`` backend: every trial in its own process, ``jobs`` at a time, no Ray.
+
+One process per trial (forked from a forkserver that has torch imported, so a start costs
+milliseconds, not an import) isolates trials: a trial that crashes its process, even by SIGKILL,
+fails alone and the sweep goes on with the others.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import signal
+import sys
+import time
+from collections import deque
+from collections.abc import Callable, Sequence
+from multiprocessing.connection import Connection, wait
+from multiprocessing.process import BaseProcess
+from typing import Any
+
+from crowdnav_geo.scaleout.trial import Trial, TrialOutcome, extend_sys_path, run_in_place
+
+
+def _child(trial: Trial, path: list[str], rerun: bool, connection: Connection) -> None:
+    extend_sys_path(path)
+    connection.send(run_in_place(trial, rerun))
+    connection.close()
+
+
+def _context() -> Any:
+    if "forkserver" in mp.get_all_start_methods():
+        context = mp.get_context("forkserver")
+        context.set_forkserver_preload(["torch", "crowdnav_geo.scaleout.trial"])
+        return context
+    return mp.get_context("spawn")
+
+
+def _died(trial: Trial, process: BaseProcess, start: float) -> TrialOutcome:
+    code = process.exitcode
+    if code is not None and code < 0:
+        reason = f"its process was killed by {signal.Signals(-code).name}"
+    else:
+        reason = f"its process exited with code {code} before reporting"
+    return TrialOutcome(
+        trial.key,
+        "failed",
+        str(trial.path),
+        seconds=time.perf_counter() - start,
+        error=f"trial {trial.key!r}: {reason}",
+    )
+
+
+def run_local(
+    trials: Sequence[Trial],
+    jobs: int | None,
+    rerun: bool,
+    on_outcome: Callable[[TrialOutcome], None],
+) -> None:
+    """Run ``trials`` in at most ``jobs`` processes (default: every core); report each outcome."""
+    jobs = jobs or os.cpu_count() or 1
+    context = _context()
+    queue = deque(trials)
+    running: dict[Connection, tuple[Trial, BaseProcess, float]] = {}
+    try:
+        while queue or running:
+            while queue and len(running) < jobs:
+                trial = queue.popleft()
+                receiver, sender = context.Pipe(duplex=False)
+                process = context.Process(
+                    target=_child,
+                    args=(trial, list(sys.path), rerun, sender),
+                    name=f"trial {trial.key}",
+                )
+                process.start()
+                sender.close()
+                running[receiver] = (trial, process, time.perf_counter())
+            for ready in wait(list(running)):
+                assert isinstance(ready, Connection)
+                trial, process, start = running.pop(ready)
+                try:
+                    outcome = ready.recv()
+                except EOFError:
+                    process.join()
+                    outcome = _died(trial, process, start)
+                else:
+                    process.join()
+                ready.close()
+                on_outcome(outcome)
+    finally:  # interrupted: stop the running trials; their staging folders stay for a resume
+        for _, process, _ in running.values():
+            process.terminate()
+        for _, process, _ in running.values():
+            process.join()
