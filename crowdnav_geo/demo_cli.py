@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 DEFAULT_GIF = "crowdgeo_demo.gif"
 
@@ -51,6 +52,8 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
     config = {} if args.humans is None else {"num_humans": args.humans}
     gif = None if args.no_gif else args.gif
+    if gif:  # fail before the episodes, not after them
+        Path(gif).resolve().parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     rows = compare_forecasters(
         args.env,

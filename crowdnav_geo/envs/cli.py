@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any
 
 
@@ -119,6 +120,8 @@ def run_eval(args: argparse.Namespace) -> int:
     if args.episodes < 1:
         raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
     env_id, config = resolve_env(args.env, args.config)
+    if args.gif:  # fail before the episodes, not after them
+        Path(args.gif).resolve().parent.mkdir(parents=True, exist_ok=True)
     import gymnasium as gym
 
     scenario = make_env_config(gym.spec(env_id).kwargs.get("preset", "circle_crossing"), config)
