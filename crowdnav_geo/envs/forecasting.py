@@ -182,11 +182,8 @@ def predict_batch(
             mask[i, : sizes[i]] = m
     forecast = forecaster.predict(history, mask)
     mean = np.asarray(forecast.mean)  # float32 as the forecaster made it
-    cov = np.asarray(forecast.cov)  # sigma and rho from cov in one pass
-    sigma = np.sqrt(np.maximum(np.stack([cov[..., 0, 0], cov[..., 1, 1]], axis=-1), 0.0))
-    product = sigma[..., 0] * sigma[..., 1]
-    with np.errstate(invalid="ignore", over="ignore"):
-        rho = np.where(product > 0.0, cov[..., 0, 1] / np.where(product > 0.0, product, 1.0), 0.0)
+    sigma = np.asarray(forecast.sigma)  # from the step variances; no 2x2 matrices are formed
+    rho = np.asarray(forecast.rho)
     fmask = np.asarray(forecast.mask, dtype=bool)
     results = []
     for i, size in enumerate(sizes):

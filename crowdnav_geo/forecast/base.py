@@ -8,6 +8,7 @@ Every forecaster takes ``history`` [B, 8, N, 2] (or [8, N, 2]) absolute position
 
 from __future__ import annotations
 
+import functools
 import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -26,37 +27,61 @@ class Forecast:
     """Gaussian forecasts of future absolute positions, numpy, float32.
 
     Leading batch dims ``B`` match the ``history`` given to ``predict`` ([] for one scene).
+    The forecast is stored as the per-step displacement Gaussians; the covariances, standard
+    deviations and correlations of the positions are derived from them on first access (and
+    kept), so a caller that reads only ``mean`` and ``sigma``/``rho`` never builds a 2x2 matrix.
 
     Attributes:
         mean: [*B, 12, N, 2] predicted absolute positions [m]; zero where ``mask`` is False.
-        cov: [*B, 12, N, 2, 2] covariance of those positions [m^2]: the running sum of the
-            per-step displacement covariances (steps are independent). Zero for deterministic
-            forecasters.
         mask: bool [*B, N] which pedestrians were forecast.
         step_mean: [*B, 12, N, 2] mean per-step displacement [m] (what the network predicts).
-        step_cov: [*B, 12, N, 2, 2] covariance of each step's displacement [m^2].
         last_position: [*B, N, 2] the last observed position [m], the origin of the cumsum.
+        step_moments: [*B, 12, N, 3] each step's displacement variance in x, in y and their
+            covariance [m^2] (var_x, var_y, cov_xy); zero where masked and for deterministic
+            forecasters.
+
+    Derived (computed once, on first access):
+        cov: [*B, 12, N, 2, 2] covariance of the positions [m^2]: the running sum of the
+            per-step displacement covariances (steps are independent).
+        step_cov: [*B, 12, N, 2, 2] covariance of each step's displacement [m^2].
+        sigma: [*B, 12, N, 2] standard deviation of x and y [m].
+        rho: [*B, 12, N] correlation of x and y (0 where a standard deviation is 0).
     """
 
     mean: np.ndarray
-    cov: np.ndarray
     mask: np.ndarray
     step_mean: np.ndarray
-    step_cov: np.ndarray
     last_position: np.ndarray
+    step_moments: np.ndarray
 
-    @property
+    @functools.cached_property
+    def moments(self) -> np.ndarray:
+        """[*B, 12, N, 3] var_x, var_y, cov_xy of the positions [m^2] (running sums)."""
+        return np.cumsum(self.step_moments, axis=-3, dtype=np.float32)
+
+    @functools.cached_property
+    def cov(self) -> np.ndarray:
+        """[*B, 12, N, 2, 2] covariance of the predicted positions [m^2]."""
+        return _as_matrices(self.moments)
+
+    @functools.cached_property
+    def step_cov(self) -> np.ndarray:
+        """[*B, 12, N, 2, 2] covariance of each step's displacement [m^2]."""
+        return _as_matrices(self.step_moments)
+
+    @functools.cached_property
     def sigma(self) -> np.ndarray:
         """[*B, 12, N, 2] standard deviation of x and y [m]."""
-        return np.sqrt(np.maximum(np.diagonal(self.cov, axis1=-2, axis2=-1), 0.0))
+        return np.sqrt(np.maximum(self.moments[..., 0:2], 0.0))
 
-    @property
+    @functools.cached_property
     def rho(self) -> np.ndarray:
         """[*B, 12, N] correlation of x and y (0 where a standard deviation is 0)."""
         sigma = self.sigma
         denom = sigma[..., 0] * sigma[..., 1]
-        safe = np.where(denom > 0, denom, 1.0)
-        return np.where(denom > 0, self.cov[..., 0, 1] / safe, 0.0).astype(np.float32)
+        positive = denom > 0
+        safe = np.where(positive, denom, 1.0)
+        return np.where(positive, self.moments[..., 2] / safe, 0.0).astype(np.float32)
 
     def sample(self, num_samples: int, rng: np.random.Generator) -> np.ndarray:
         """Sample whole trajectories, each step's displacement drawn independently.
@@ -91,6 +116,38 @@ def cholesky_2x2(cov: np.ndarray) -> np.ndarray:
     return out
 
 
+def _as_matrices(moments: np.ndarray) -> np.ndarray:
+    """[..., 3] (var_x, var_y, cov_xy) -> float32 [..., 2, 2] symmetric matrices."""
+    out = np.empty((*moments.shape[:-1], 2, 2), dtype=np.float32)
+    out[..., 0, 0] = moments[..., 0]
+    out[..., 1, 1] = moments[..., 1]
+    out[..., 0, 1] = moments[..., 2]
+    out[..., 1, 0] = moments[..., 2]
+    return out
+
+
+def _masked_forecast(
+    step_mean: np.ndarray, step_moments: np.ndarray, last_position: np.ndarray, mask: np.ndarray
+) -> Forecast:
+    """The :class:`Forecast` of float32 per-step terms, zeroed where ``mask`` is False."""
+    if mask.all():  # the common case in the env: skip the masking passes
+        last_position = np.array(last_position, dtype=np.float32)  # a copy: often a view
+    else:
+        keep = mask[..., None, :, None]
+        step_mean = np.where(keep, step_mean, 0.0).astype(np.float32)
+        step_moments = np.where(keep, step_moments, 0.0).astype(np.float32)
+        last_position = np.where(mask[..., None], last_position, 0.0).astype(np.float32)
+    mean = np.cumsum(step_mean, axis=-3)  # zero where masked: so are both terms
+    mean += last_position[..., None, :, :]
+    return Forecast(
+        mean=mean,
+        mask=mask.astype(bool),
+        step_mean=step_mean,
+        last_position=last_position,
+        step_moments=step_moments,
+    )
+
+
 def forecast_from_steps(
     step_mean: np.ndarray, step_cov: np.ndarray, last_position: np.ndarray, mask: np.ndarray
 ) -> Forecast:
@@ -102,27 +159,37 @@ def forecast_from_steps(
         last_position: [*B, N, 2] last observed position [m].
         mask: bool [*B, N].
     """
-    everyone = bool(mask.all())  # the common case in the env: skip the masking passes
-    keep = mask[..., None, :, None]
-    if everyone:
-        step_mean = step_mean.astype(np.float32, copy=False)
-        step_cov = step_cov.astype(np.float32, copy=False)
-        last_position = np.array(last_position, dtype=np.float32)  # a copy: often a view
-    else:
-        step_mean = np.where(keep, step_mean, 0.0).astype(np.float32)
-        step_cov = np.where(keep[..., None], step_cov, 0.0).astype(np.float32)
-        last_position = np.where(mask[..., None], last_position, 0.0).astype(np.float32)
-    mean = np.cumsum(step_mean, axis=-3) + last_position[..., None, :, :]
-    if not everyone:
-        mean = np.where(keep, mean, 0.0)
-    return Forecast(
-        mean=mean.astype(np.float32, copy=False),
-        cov=np.cumsum(step_cov, axis=-4, dtype=np.float32),
-        mask=mask.astype(bool),
-        step_mean=step_mean,
-        step_cov=step_cov,
-        last_position=last_position,
-    )
+    moments = np.empty((*step_cov.shape[:-2], 3), dtype=np.float32)
+    moments[..., 0] = step_cov[..., 0, 0]
+    moments[..., 1] = step_cov[..., 1, 1]
+    moments[..., 2] = step_cov[..., 0, 1]
+    return _masked_forecast(step_mean.astype(np.float32, copy=False), moments, last_position, mask)
+
+
+def forecast_from_gaussians(
+    step_mean: np.ndarray,
+    step_sigma: np.ndarray,
+    step_rho: np.ndarray,
+    last_position: np.ndarray,
+    mask: np.ndarray,
+) -> Forecast:
+    """Build a :class:`Forecast` from per-step bivariate Gaussians given as sigma and rho.
+
+    What a Social-STGCNN network predicts; no covariance matrix is formed (see
+    :attr:`Forecast.cov`, derived when asked for).
+
+    Args:
+        step_mean: [*B, 12, N, 2] mean displacement of each step [m].
+        step_sigma: [*B, 12, N, 2] its standard deviation in x and y [m].
+        step_rho: [*B, 12, N] its x-y correlation.
+        last_position: [*B, N, 2] last observed position [m].
+        mask: bool [*B, N].
+    """
+    moments = np.empty((*step_rho.shape, 3), dtype=np.float32)
+    np.square(step_sigma, out=moments[..., 0:2])
+    np.multiply(step_rho, step_sigma[..., 0], out=moments[..., 2])
+    moments[..., 2] *= step_sigma[..., 1]
+    return _masked_forecast(step_mean.astype(np.float32, copy=False), moments, last_position, mask)
 
 
 def check_history(history: Any, mask: Any | None) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -175,11 +242,10 @@ def unbatch(forecast: Forecast) -> Forecast:
     """Drop a batch axis of size 1 (for single-scene input)."""
     return Forecast(
         mean=forecast.mean[0],
-        cov=forecast.cov[0],
         mask=forecast.mask[0],
         step_mean=forecast.step_mean[0],
-        step_cov=forecast.step_cov[0],
         last_position=forecast.last_position[0],
+        step_moments=forecast.step_moments[0],
     )
 
 

@@ -27,12 +27,13 @@ from crowdnav_geo.errors import CheckpointError
 from crowdnav_geo.forecast.base import (
     Forecast,
     Forecaster,
-    forecast_from_steps,
+    forecast_from_gaussians,
     register_forecaster,
 )
 from crowdnav_geo.forecast.checkpoint import read_weights
 from crowdnav_geo.forecast.fused import FusedSTGCNN
 from crowdnav_geo.forecast.graphs import GraphConfig, build_graphs, step_displacements
+from crowdnav_geo.forecast.graphs_numpy import complete_inverse_graphs, numpy_graph_supported
 from crowdnav_geo.forecast.network import SocialSTGCNN
 
 DEPLOY_PACKAGE = "crowdnav_geo"
@@ -132,7 +133,12 @@ def predict_steps(
     steps = step_displacements(history)
     adjacency = build_graphs(history, mask, graph)
     nodes = steps.permute(0, 3, 1, 2)
-    raw = model(nodes, adjacency, mask).permute(0, 2, 3, 1)
+    return gaussian_parameters(model(nodes, adjacency, mask))
+
+
+def gaussian_parameters(raw: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Network output [B, 5, 12, N] -> ``(mu [B, 12, N, 2] m, sigma [B, 12, N, 2] m, rho)``."""
+    raw = raw.permute(0, 2, 3, 1)
     return raw[..., 0:2], torch.exp(raw[..., 2:4]), torch.tanh(raw[..., 4])
 
 
@@ -163,6 +169,9 @@ class GNNForecaster(Forecaster):
     """
 
     probabilistic = True
+    #: Build the default graph with :mod:`~crowdnav_geo.forecast.graphs_numpy` (the same float64
+    #: arithmetic as ``build_graphs``, faster for small scenes); False always uses ``build_graphs``.
+    numpy_graphs: ClassVar[bool] = True
 
     def __init__(self, checkpoint: str | os.PathLike[str] | None = None) -> None:
         self.checkpoint = Path(checkpoint) if checkpoint is not None else self.default_weights()
@@ -194,18 +203,21 @@ class GNNForecaster(Forecaster):
     def _predict_batch(self, history: np.ndarray, mask: np.ndarray) -> Forecast:
         if self.model.training:  # checked, not reset every call: .eval() walks all modules
             self.model.eval()
+        everyone = bool(mask.all())  # the env's common case: the network skips its masking
         with torch.inference_mode():
-            mu, sigma, rho = predict_steps(
-                self.fused_model(), self.graph, torch.from_numpy(history), torch.from_numpy(mask)
-            )
-        mu_np, sigma_np, rho_np = mu.numpy(), sigma.numpy(), rho.numpy()
-        cross = rho_np * sigma_np[..., 0] * sigma_np[..., 1]
-        step_cov = np.empty((*mu_np.shape, 2), dtype=np.float32)
-        step_cov[..., 0, 0] = sigma_np[..., 0] ** 2
-        step_cov[..., 1, 1] = sigma_np[..., 1] ** 2
-        step_cov[..., 0, 1] = cross
-        step_cov[..., 1, 0] = cross
-        return forecast_from_steps(mu_np, step_cov, history[:, -1], mask)
+            if self.numpy_graphs and numpy_graph_supported(self.graph):
+                steps = np.zeros_like(history)
+                np.subtract(history[:, 1:], history[:, :-1], out=steps[:, 1:])
+                adjacency = complete_inverse_graphs(history, None if everyone else mask)
+                nodes, graphs = torch.from_numpy(steps), torch.from_numpy(adjacency)
+            else:
+                positions = torch.from_numpy(history)
+                nodes = step_displacements(positions)
+                graphs = build_graphs(positions, torch.from_numpy(mask), self.graph)
+            valid = None if everyone else torch.from_numpy(mask)
+            raw = self.fused_model()(nodes.permute(0, 3, 1, 2), graphs, valid)
+            mu, sigma, rho = gaussian_parameters(raw)
+        return forecast_from_gaussians(mu.numpy(), sigma.numpy(), rho.numpy(), history[:, -1], mask)
 
 
 @register_forecaster("gnn_loop")

@@ -1,0 +1,70 @@
+"""The Social-STGCNN graph (``complete`` + ``inverse`` on displacements) in numpy, for inference.
+
+:func:`crowdnav_geo.forecast.graphs.build_graphs` builds every registered graph with torch; for one
+small scene its ~30 tensor operations cost more than the network they feed. This module computes
+the default graph, the one the shipped weights use, with the same float64 arithmetic in the same
+order on numpy arrays (about a third of the operations, each several times cheaper at this size):
+positions and displacements rounded to :data:`~crowdnav_geo.forecast.graphs.GRAPH_DECIMALS`,
+K_ij = 1 / ||dp_i - dp_j|| (0 for equal displacements and on the diagonal),
+A = I - D^-1/2 (K + I) D^-1/2, zero rows and columns for padded pedestrians, returned as float32.
+``tests/forecast/test_graphs_numpy.py`` checks it against ``build_graphs``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from crowdnav_geo.forecast.graphs import GRAPH_DECIMALS, GraphConfig
+
+_SCALE = 10.0**GRAPH_DECIMALS
+
+
+def numpy_graph_supported(config: GraphConfig) -> bool:
+    """Whether :func:`complete_inverse_graphs` builds ``config``'s graph."""
+    return (
+        config.graph == "complete"
+        and config.kernel == "inverse"
+        and config.kernel_on == "displacements"
+    )
+
+
+def complete_inverse_graphs(history: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
+    """Normalised ``complete`` + ``inverse`` adjacency of every observed step.
+
+    Args:
+        history: float [B, T, P, 2] absolute positions [m]; padded slots may hold anything.
+        mask: bool [B, P] real pedestrians, or None when all are.
+
+    Returns:
+        float32 [B, T, P, P] A_t, equal to ``build_graphs(history, mask, GraphConfig())``.
+    """
+    positions = np.rint(history.astype(np.float64) * _SCALE)
+    positions /= _SCALE
+    steps = np.zeros_like(positions)
+    np.subtract(positions[:, 1:], positions[:, :-1], out=steps[:, 1:])
+    steps *= _SCALE
+    np.rint(steps, out=steps)
+    steps /= _SCALE
+    x, y = steps[..., 0], steps[..., 1]  # [B, T, P]
+    dx = x[..., :, None] - x[..., None, :]
+    dy = y[..., :, None] - y[..., None, :]
+    dx *= dx
+    dy *= dy
+    dx += dy
+    distance = np.sqrt(dx, out=dx)  # [B, T, P, P]; exactly 0 on the diagonal
+    positive = distance > 0
+    kernel = np.divide(1.0, distance, out=np.zeros_like(distance), where=positive)
+    pair = None
+    if mask is not None and not mask.all():
+        pair = (mask[:, :, None] & mask[:, None, :])[:, None]  # [B, 1, P, P]
+        kernel *= pair
+    eye = np.eye(history.shape[-2])
+    kernel += eye  # K + I
+    inv_sqrt_degree = np.sqrt(kernel.sum(-1))
+    np.divide(1.0, inv_sqrt_degree, out=inv_sqrt_degree)
+    kernel *= inv_sqrt_degree[..., :, None]
+    kernel *= inv_sqrt_degree[..., None, :]
+    laplacian = np.subtract(eye, kernel, out=kernel)
+    if pair is not None:
+        laplacian *= pair
+    return laplacian.astype(np.float32)
