@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import types
 import typing
 from collections.abc import Mapping
@@ -81,6 +82,8 @@ def _coerce(value: Any, annotation: Any, where: str) -> Any:
     if annotation is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigError(f"{where}: expected a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}: expected a finite number, got {value!r}")
         return float(value)
     if annotation is int:
         if isinstance(value, bool) or not isinstance(value, int):
@@ -133,6 +136,59 @@ def apply_overrides(base: T, overrides: Mapping[str, Any] | None, *, where: str 
         if isinstance(error, ConfigError):
             raise
         raise ConfigError(f"{where}: {error}") from error
+
+
+def check_number(
+    where: str,
+    value: float,
+    *,
+    gt: float | None = None,
+    ge: float | None = None,
+    le: float | None = None,
+    unit: str = "",
+) -> None:
+    """Raise unless ``value`` is a finite number within the given bounds.
+
+    The one check behind every config dataclass's ``__post_init__``: NaN and inf are always
+    rejected, so a bound can never be passed by a NaN (every comparison with NaN is false).
+
+    Args:
+        where: The key as the user writes it, e.g. ``"reward.discomfort_distance"``.
+        value: The value to check.
+        gt: Exclusive lower bound.
+        ge: Inclusive lower bound.
+        le: Inclusive upper bound.
+        unit: Unit for the message (``"m"``, ``"s"``).
+
+    Raises:
+        ConfigError: Naming ``where``, the bound and the value.
+    """
+    suffix = f" {unit}" if unit else ""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(f"{where} must be a finite number, got {value!r}")
+    if gt is not None and not value > gt:
+        raise ConfigError(f"{where} must be > {gt}{suffix}, got {value!r}")
+    if ge is not None and not value >= ge:
+        raise ConfigError(f"{where} must be >= {ge}{suffix}, got {value!r}")
+    if le is not None and not value <= le:
+        raise ConfigError(f"{where} must be <= {le}{suffix}, got {value!r}")
+
+
+def check_finite_fields(config: Any, prefix: str = "") -> None:
+    """Raise naming the first float field of dataclass ``config`` that is NaN or inf.
+
+    Args:
+        config: A dataclass instance (called from its ``__post_init__``).
+        prefix: Dotted section name for the message (``"reward"``), or ``""`` at top level.
+
+    Raises:
+        ConfigError: ``"<prefix>.<field> must be a finite number, got nan"``.
+    """
+    for item in dataclasses.fields(config):
+        value = getattr(config, item.name)
+        if isinstance(value, float) and not math.isfinite(value):
+            name = f"{prefix}.{item.name}" if prefix else item.name
+            raise ConfigError(f"{name} must be a finite number, got {value!r}")
 
 
 def config_to_dict(config: Any) -> dict[str, Any]:

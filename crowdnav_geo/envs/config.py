@@ -13,13 +13,14 @@ Example:
 
 from __future__ import annotations
 
+import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from crowdnav_geo.config import apply_overrides, config_to_dict
+from crowdnav_geo.config import apply_overrides, check_finite_fields, check_number, config_to_dict
 from crowdnav_geo.errors import ConfigError
 
 #: The forecaster's frame period: 12 future steps of 0.4 s = 4.8 s (ETH/UCY annotation rate).
@@ -27,6 +28,10 @@ FORECAST_FRAME_PERIOD_S = 0.4
 #: Observed and predicted frames of every forecaster.
 OBS_FRAMES = 8
 PRED_FRAMES = 12
+#: [m/s] largest ``robot.preferred_speed`` (the observation's bound on it).
+MAX_PREFERRED_SPEED_MS = 10.0
+#: [m] largest robot or human radius (the observation's bound on it).
+MAX_RADIUS_M = 2.0
 
 
 @dataclass
@@ -38,12 +43,16 @@ class RobotConfig:
     max_turn_rate: float = 1.5707963267948966  # [rad/s] unicycle actions only
 
     def __post_init__(self) -> None:
-        if self.radius <= 0.0:
-            raise ConfigError(f"robot.radius must be > 0 m, got {self.radius}")
-        if self.preferred_speed <= 0.0:
-            raise ConfigError(f"robot.preferred_speed must be > 0 m/s, got {self.preferred_speed}")
-        if self.max_turn_rate <= 0.0:
-            raise ConfigError(f"robot.max_turn_rate must be > 0 rad/s, got {self.max_turn_rate}")
+        check_finite_fields(self, "robot")
+        check_number("robot.radius", self.radius, gt=0.0, le=MAX_RADIUS_M, unit="m")
+        check_number(
+            "robot.preferred_speed",
+            self.preferred_speed,
+            gt=0.0,
+            le=MAX_PREFERRED_SPEED_MS,
+            unit="m/s",
+        )
+        check_number("robot.max_turn_rate", self.max_turn_rate, gt=0.0, unit="rad/s")
 
 
 @dataclass
@@ -61,8 +70,9 @@ class ObservationConfig:
             raise ConfigError(f"observation.max_walls must be >= 1, got {self.max_walls}")
         if self.max_humans < 1:
             raise ConfigError(f"observation.max_humans must be >= 1, got {self.max_humans}")
-        if self.range <= 0.0 or self.max_speed <= 0.0:
-            raise ConfigError("observation.range and observation.max_speed must be > 0")
+        check_finite_fields(self, "observation")
+        check_number("observation.range", self.range, gt=0.0, unit="m")
+        check_number("observation.max_speed", self.max_speed, gt=0.0, unit="m/s")
 
 
 @dataclass
@@ -108,10 +118,8 @@ class RewardConfig:
     discomfort_distance: float = 0.2  # [m] surface-to-surface clearance that counts as discomfort
 
     def __post_init__(self) -> None:
-        if self.discomfort_distance < 0.0:
-            raise ConfigError(
-                f"reward.discomfort_distance must be >= 0 m, got {self.discomfort_distance}"
-            )
+        check_finite_fields(self, "reward")  # every weight too: a NaN weight makes NaN rewards
+        check_number("reward.discomfort_distance", self.discomfort_distance, ge=0.0, unit="m")
 
 
 @dataclass
@@ -156,20 +164,27 @@ class EnvConfig:
     warmup_time: float = 0.0
 
     def __post_init__(self) -> None:
+        check_finite_fields(self)
         if self.num_humans < 0:
             raise ConfigError(f"num_humans must be >= 0, got {self.num_humans}")
-        if self.dt <= 0.0:
-            raise ConfigError(f"dt must be > 0 s, got {self.dt}")
-        if self.time_limit <= 0.0:
-            raise ConfigError(f"time_limit must be > 0 s, got {self.time_limit}")
+        check_number("dt", self.dt, gt=0.0, unit="s")
+        check_number("time_limit", self.time_limit, gt=0.0, unit="s")
+        check_number("goal_tolerance", self.goal_tolerance, gt=0.0, unit="m")
+        if self.trail_frames < 1:
+            raise ConfigError(f"trail_frames must be >= 1, got {self.trail_frames}")
+        if self.robot.preferred_speed > self.observation.max_speed:
+            raise ConfigError(
+                f"robot.preferred_speed ({self.robot.preferred_speed} m/s) exceeds "
+                f"observation.max_speed ({self.observation.max_speed} m/s), which would clip the "
+                "robot's own speed in the observation; raise observation.max_speed"
+            )
+        check_crowd_keys(self)
         frames = self.warmup_time / FORECAST_FRAME_PERIOD_S
         if self.warmup_time < 0.0 or abs(frames - round(frames)) > 1e-6:
             raise ConfigError(
                 f"warmup_time must be >= 0 s and a multiple of the forecaster frame period "
                 f"{FORECAST_FRAME_PERIOD_S} s (so frames stay aligned), got {self.warmup_time}"
             )
-        if self.goal_tolerance <= 0.0:
-            raise ConfigError(f"goal_tolerance must be > 0 m, got {self.goal_tolerance}")
         ratio = FORECAST_FRAME_PERIOD_S / self.dt
         if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
             raise ConfigError(
@@ -186,6 +201,111 @@ class EnvConfig:
     def max_steps(self) -> int:
         """Control steps before the episode is truncated."""
         return max(1, round(self.time_limit / self.dt))
+
+
+#: ``CrowdConfig`` keys the environment derives itself: key -> where they come from. Setting one
+#: in ``config.crowd`` to a different value raises (one source of truth for each quantity).
+DERIVED_CROWD_KEYS: dict[str, str] = {
+    "scenario": "config.scenario",
+    "num_humans": "config.num_humans",
+    "dt": "config.dt",
+    "robot_radius": "config.robot.radius",
+    "frame_period": f"the forecaster's frame period ({FORECAST_FRAME_PERIOD_S} s)",
+    "num_robots": "the environment (1 robot, or the parallel env's num_robots)",
+}
+
+
+def _derived_crowd_values(config: EnvConfig) -> dict[str, Any]:
+    return {
+        "scenario": config.scenario,
+        "num_humans": config.num_humans,
+        "dt": config.dt,
+        "robot_radius": config.robot.radius,
+        "frame_period": FORECAST_FRAME_PERIOD_S,
+    }
+
+
+def check_crowd_keys(config: EnvConfig) -> None:
+    """Reject ``config.crowd`` keys that contradict what the environment derives.
+
+    ``crowd.robot_radius``, ``crowd.dt``, ``crowd.num_humans``, ``crowd.scenario`` and
+    ``crowd.frame_period`` may repeat the environment's own value (then they change nothing) but
+    not differ from it; ``crowd.num_robots`` is always the environment's. ``crowd.history_frames``
+    must hold the forecaster's 8 observed frames and the drawn trail.
+
+    Raises:
+        ConfigError: Naming the key, both values and the key to set instead.
+    """
+    crowd = config.crowd
+    if not isinstance(crowd, Mapping):
+        raise ConfigError(f"crowd: expected a dict of crowd overrides, got {type(crowd).__name__}")
+    derived = _derived_crowd_values(config)
+    for key, source in DERIVED_CROWD_KEYS.items():
+        if key not in crowd:
+            continue
+        value = crowd[key]
+        mine = derived.get(key)
+        same = mine is not None and (
+            value == mine
+            or (
+                isinstance(value, int | float)
+                and isinstance(mine, int | float)
+                and math.isclose(value, mine, rel_tol=1e-9, abs_tol=1e-12)
+            )
+        )
+        if not same:
+            raise ConfigError(
+                f"config.crowd.{key} = {value!r} conflicts with {source}"
+                + (f" = {mine!r}" if mine is not None else "")
+                + f"; the environment sets it: leave crowd.{key} out"
+                + (f" and set {source}" if source.startswith("config.") else "")
+            )
+    frames = crowd.get("history_frames")
+    needed = max(OBS_FRAMES, config.trail_frames)
+    if frames is not None and (not isinstance(frames, int) or frames < needed):
+        raise ConfigError(
+            f"config.crowd.history_frames must be an integer >= {needed} (the forecaster's "
+            f"{OBS_FRAMES} observed frames and trail_frames = {config.trail_frames}), "
+            f"got {frames!r}"
+        )
+
+
+def crowd_config(config: EnvConfig, num_robots: int = 1) -> Any:
+    """The :class:`~crowdnav_geo.crowd.CrowdConfig` of an environment config.
+
+    The environment's own quantities (see :data:`DERIVED_CROWD_KEYS`) come first, then the
+    ``config.crowd`` overrides. Also bounds the robot's displacement per physics sub-step, since
+    pymunk detects contacts only at the end of a sub-step: ``preferred_speed * physics_dt`` must
+    not exceed ``min(robot.radius + WALL_THICKNESS_M, (robot.radius + crowd.human_radius) / 2)``
+    (so the robot cannot cross a wall's centre line, nor close half a robot-human contact distance,
+    between two contact checks; the half leaves the other half to the pedestrian). At the default
+    0.1 s sub-step that allows 3 m/s; faster robots need more ``crowd.physics_substeps``.
+
+    Raises:
+        ConfigError: A bad crowd key, a radius beyond the observation's bound, or a speed that
+            would tunnel (the message gives the sub-steps needed).
+    """
+    from crowdnav_geo.crowd import CrowdConfig
+    from crowdnav_geo.sim import WALL_THICKNESS_M
+
+    check_crowd_keys(config)
+    overrides = {**_derived_crowd_values(config), "num_robots": num_robots}
+    overrides.update({k: v for k, v in config.crowd.items() if k != "num_robots"})
+    crowd = apply_overrides(CrowdConfig(), overrides, where="config.crowd")
+    check_number("config.crowd.human_radius", crowd.human_radius, gt=0.0, le=MAX_RADIUS_M, unit="m")
+    radius = config.robot.radius
+    limit = min(radius + WALL_THICKNESS_M, 0.5 * (radius + crowd.human_radius))
+    speed = config.robot.preferred_speed
+    if speed * crowd.physics_dt > limit * (1 + 1e-9):
+        needed = math.ceil(speed * crowd.dt / limit)
+        needed = -(-needed // crowd.force_updates) * crowd.force_updates
+        raise ConfigError(
+            f"robot.preferred_speed = {speed} m/s moves the robot {speed * crowd.physics_dt:.3f} m "
+            f"per physics sub-step ({crowd.physics_dt:.4g} s), more than the {limit:.3f} m that "
+            "keeps pymunk from missing contacts (the robot would pass through walls and people); "
+            f"set crowd.physics_substeps to {needed} or more, or lower the speed"
+        )
+    return crowd
 
 
 #: Built-in presets (code, not files, so a wheel works without a checkout). Ids map to these.
@@ -226,6 +346,10 @@ def make_env_config(
     if preset not in PRESETS:
         raise ConfigError(f"unknown preset {preset!r}; valid presets: {', '.join(sorted(PRESETS))}")
     config = apply_overrides(EnvConfig(), PRESETS[preset])
+    if overrides is not None and not isinstance(overrides, Mapping):
+        raise ConfigError(
+            f"config: expected a dict of EnvConfig overrides, got {type(overrides).__name__}"
+        )
     if overrides:
         config = apply_overrides(config, _merge_crowd(config, overrides))
     return config

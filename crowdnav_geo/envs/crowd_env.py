@@ -9,12 +9,12 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from crowdnav_geo.config import apply_overrides, config_to_dict
+from crowdnav_geo.config import config_to_dict
 from crowdnav_geo.envs.action import make_action_type
 from crowdnav_geo.envs.config import (
-    FORECAST_FRAME_PERIOD_S,
     PRED_FRAMES,
     EnvConfig,
+    crowd_config,
     make_env_config,
     update_env_config,
 )
@@ -26,14 +26,17 @@ from crowdnav_geo.envs.forecasting import (
     oracle_forecast,
     predict_batch,
 )
+from crowdnav_geo.envs.guards import check_forecast, check_observation
 from crowdnav_geo.envs.metrics import EpisodeMetrics
 from crowdnav_geo.envs.observation import Observation, make_observation_type
 from crowdnav_geo.envs.reward import reward_terms, total_reward
 from crowdnav_geo.envs.state import CrowdState
-from crowdnav_geo.errors import ConfigError
+from crowdnav_geo.errors import ConfigError, SimulationError
 
 #: Config sections whose change would change the spaces; they cannot change at reset.
 SPACE_KEYS = ("observation", "action")
+#: Keys ``reset(options=...)`` accepts.
+RESET_OPTIONS = ("config",)
 ROBOT_COLLISIONS = frozenset({"robot-human", "robot-wall"})
 
 
@@ -129,26 +132,14 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
         self._forecast: HumanForecast | None = None
 
     # ------------------------------------------------------------------ building
-    def _crowd_overrides(self) -> dict[str, Any]:
-        cfg = self.config
-        return {
-            "scenario": cfg.scenario,
-            "num_humans": cfg.num_humans,
-            "dt": cfg.dt,
-            "frame_period": FORECAST_FRAME_PERIOD_S,
-            "robot_radius": cfg.robot.radius,
-            **cfg.crowd,
-        }
-
     def _build_sim(self) -> None:
-        from crowdnav_geo.crowd import CrowdConfig, CrowdSimulation
+        from crowdnav_geo.crowd import CrowdSimulation
 
-        overrides = self._crowd_overrides()
-        key = repr(sorted(overrides.items()))
+        config = crowd_config(self.config, num_robots=1)
+        key = repr(config)
         if key == self._sim_key:
             return
-        crowd_config = apply_overrides(CrowdConfig(), overrides, where="config.crowd")
-        self.sim = CrowdSimulation(crowd_config)
+        self.sim = CrowdSimulation(config)
         self._sim_key = key
 
     def _load_forecaster(self) -> None:
@@ -159,10 +150,36 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Observation, dict[str, Any]]:
-        """Start an episode; ``options={"config": {...}}`` overrides the config from now on."""
+        """Start an episode; ``options={"config": {...}}`` overrides the config from now on.
+
+        A reconfigure that fails (a bad key or value, or a scene that cannot be spawned) raises
+        and leaves the previous config in force: the next plain ``reset()`` works as before.
+
+        Raises:
+            ConfigError: ``options`` is not a dict, has a key other than ``"config"``, or the
+                new config is invalid.
+            SimulationError: The episode cannot be spawned.
+        """
         super().reset(seed=seed)
+        if options is not None and not isinstance(options, Mapping):
+            raise ConfigError(f"options must be a dict, got {type(options).__name__}")
+        unknown = sorted(set(options or {}) - set(RESET_OPTIONS))
+        if unknown:
+            raise ConfigError(
+                f"reset options: unknown key {unknown[0]!r}; valid keys: {', '.join(RESET_OPTIONS)}"
+            )
         if options and "config" in options:
-            self._reconfigure(options["config"])
+            saved = (self.config, self.sim, self._sim_key, self._forecaster)
+            try:
+                self._reconfigure(options["config"])
+                return self._start()
+            except Exception:
+                self.config, self.sim, self._sim_key, self._forecaster = saved
+                self._needs_reset = True
+                raise
+        return self._start()
+
+    def _start(self) -> tuple[Observation, dict[str, Any]]:
         self._begin_episode()
         self._apply_forecast(self._compute_forecast())
         return self._observe(), self._reset_info()
@@ -205,17 +222,11 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
                     f"pass it to gym.make(..., config={{'{key}': ...}}) instead"
                 )
         previous = self.config
-        self.config = update_env_config(self.config, overrides)
-        try:  # a bad crowd key or forecaster leaves the env as it was
-            self._build_sim()
-            new = (self.config.forecast.name, self.config.forecast.checkpoint)
-            if new != (previous.forecast.name, previous.forecast.checkpoint):
-                self._load_forecaster()
-        except Exception:
-            self.config = previous
-            self._build_sim()
+        self.config = update_env_config(self.config, overrides)  # reset() rolls back on failure
+        self._build_sim()
+        new = (self.config.forecast.name, self.config.forecast.checkpoint)
+        if new != (previous.forecast.name, previous.forecast.checkpoint):
             self._load_forecaster()
-            raise
 
     def _begin_episode(self) -> None:
         if self.config.scenario.startswith("replay"):
@@ -267,7 +278,11 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
                 "Cannot call env.step(): the episode has ended (or never started); call env.reset()"
             )
         vx, vy, self._heading = self._action_type.velocity(action, self._heading)
-        collisions = self.sim.step(np.array([[vx, vy]]))
+        try:
+            collisions = self.sim.step(np.array([[vx, vy]]))
+        except SimulationError as error:
+            self._needs_reset = True
+            raise SimulationError(f"step {self._steps + 1}: {error}") from error
         self._steps += 1
         self._previous_state = self._state_or_fail()
         self._state = self._snapshot()
@@ -322,6 +337,7 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
         )
 
     def _apply_forecast(self, forecast: HumanForecast) -> None:
+        check_forecast(forecast, step=self._steps, forecaster=self.config.forecast.name)
         self._forecast = forecast
         self._metrics.record_forecast(forecast)
 
@@ -357,7 +373,9 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
 
     def _observe(self) -> Observation:
         assert self._forecast is not None
-        return self._observation_type.observe(self._state_or_fail(), self._forecast)
+        observation = self._observation_type.observe(self._state_or_fail(), self._forecast)
+        check_observation(observation, step=self._steps, agent="the robot")
+        return observation
 
     def _step_info(self, terms: dict[str, float]) -> dict[str, Any]:
         state = self._state_or_fail()
