@@ -1,0 +1,101 @@
+"""The loop variant: residual from constant velocity, the mean-ADE term, weight selection."""
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+import torch
+
+from crowdnav_geo.errors import CheckpointError, ConfigError
+from crowdnav_geo.forecast import make_forecaster
+from crowdnav_geo.forecast.fused import FusedSTGCNN
+from crowdnav_geo.forecast.gnn_forecaster import GNNForecaster, check_weights_fit
+from crowdnav_geo.forecast.graphs import GraphConfig
+from crowdnav_geo.forecast.loss import window_mean_ade, window_nll, window_objective
+from crowdnav_geo.forecast.network import NetworkConfig, SocialSTGCNN
+from crowdnav_geo.forecast.train import TrainConfig
+
+
+def _zero_output(model: SocialSTGCNN) -> SocialSTGCNN:
+    with torch.no_grad():
+        model.tpcnn_ouput.weight.zero_()
+        model.tpcnn_ouput.bias.zero_()
+    return model.eval()
+
+
+def _walkers(rng: np.random.Generator, peds: int = 4) -> np.ndarray:
+    start = rng.uniform(-5, 5, (peds, 2))
+    velocity = rng.uniform(-0.6, 0.6, (peds, 2))
+    curve = rng.normal(0, 0.05, (8, peds, 2)).cumsum(0)
+    return (start + np.arange(8)[:, None, None] * velocity + curve).astype(np.float32)
+
+
+def test_untrained_residual_network_forecasts_constant_velocity() -> None:
+    model = _zero_output(SocialSTGCNN(NetworkConfig(residual_cv=True)))
+    history = _walkers(np.random.default_rng(0))
+    ours = GNNForecaster.from_model(model, GraphConfig()).predict(history)
+    cv = make_forecaster("constant_velocity").predict(history)
+    np.testing.assert_allclose(ours.mean, cv.mean, atol=1e-5)
+
+
+def test_paper_network_is_unchanged_by_the_option() -> None:
+    history = _walkers(np.random.default_rng(1))
+    model = _zero_output(SocialSTGCNN(NetworkConfig()))
+    mean = GNNForecaster.from_model(model, GraphConfig()).predict(history).mean
+    # zero step means: the paper network stands still, it does not extrapolate
+    np.testing.assert_allclose(mean, np.broadcast_to(history[-1], mean.shape), atol=1e-5)
+
+
+def test_fused_residual_network_equals_the_module() -> None:
+    generator = torch.Generator().manual_seed(3)
+    model = SocialSTGCNN(NetworkConfig(residual_cv=True), generator).eval()
+    nodes = torch.randn(2, 2, 8, 5, generator=generator) * 0.3
+    adjacency = torch.rand(2, 8, 5, 5, generator=generator)
+    mask = torch.tensor([[True] * 5, [True, True, True, False, False]])
+    nodes = nodes * mask[:, None, None, :]
+    with torch.no_grad():
+        expected = model(nodes, adjacency, mask)
+    torch.testing.assert_close(FusedSTGCNN(model)(nodes, adjacency, mask), expected)
+
+
+def test_mean_ade_matches_numpy_and_masks_padding() -> None:
+    generator = torch.Generator().manual_seed(0)
+    raw = torch.randn(3, 5, 12, 4, generator=generator)
+    target = torch.randn(3, 12, 4, 2, generator=generator)
+    mask = torch.tensor([[True] * 4, [True, False, False, False], [True, True, False, False]])
+    got = window_mean_ade(raw, target, mask).numpy()
+    mu = raw[:, :2].permute(0, 2, 3, 1).numpy()
+    err = np.linalg.norm(np.cumsum(mu, 1) - np.cumsum(target.numpy(), 1), axis=-1)
+    expected = [err[w][:, mask[w].numpy()].mean() for w in range(3)]
+    np.testing.assert_allclose(got, expected, rtol=1e-5)
+    objective = window_objective(raw, target, mask, 2.0)
+    torch.testing.assert_close(objective, window_nll(raw, target, mask) + 2.0 * torch.tensor(got))
+
+
+def test_mean_ade_weight_is_validated() -> None:
+    for bad in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(ConfigError, match="mean_ade_weight"):
+            TrainConfig(mean_ade_weight=bad)
+
+
+def _card_beside(tmp_path, **fields):
+    weights = tmp_path / "weights.pt"
+    weights.write_bytes(b"")
+    (tmp_path / "card.json").write_text(json.dumps(fields))
+    return weights
+
+
+def test_weights_for_another_frame_period_are_refused(tmp_path) -> None:
+    weights = _card_beside(tmp_path, frame_period=0.25, behavior="orca")
+    with pytest.raises(CheckpointError, match=r"0\.25 s apart.*0\.4 s apart"):
+        check_weights_fit(weights, "orca")
+
+
+def test_weights_for_another_crowd_warn_naming_both(tmp_path) -> None:
+    weights = _card_beside(tmp_path, frame_period=0.4, behavior="social_force")
+    with pytest.warns(UserWarning, match="'social_force' crowds, used on 'orca'"):
+        check_weights_fit(weights, "orca")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_weights_fit(weights, "social_force")
