@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 
 from crowdnav_geo.io import atomic_write_json, atomic_write_text
+from crowdnav_geo.scripting import command_line, output_folder
 
 REPO = Path(__file__).resolve().parents[1]
-RESULTS = REPO / "docs" / "results"
 SHARED_DATA = REPO.parent / "shared" / "datasets" / "eth_ucy"
 
 # Like tests/conftest.py: use ../shared beside the checkout unless CROWDGEO_DATA says otherwise.
@@ -35,14 +35,14 @@ def timed(fn: Callable[[], Any], repeats: int, warmup: int = 3) -> np.ndarray:
 
 
 def write_results(
-    name: str, title: str, header: list[str], rows: list[list[str]], data: Any
+    out: Path, name: str, title: str, header: list[str], rows: list[list[str]], data: Any
 ) -> None:
-    """Print a markdown table and write ``docs/results/<name>.{md,json}``."""
+    """Print a markdown table and write ``<out>/<name>.{md,json}`` atomically."""
     lines = [
         f"# {title}",
         "",
         f"Machine: {platform.processor() or platform.machine()}, "
-        f"{platform.platform()}. Command: `python benchmarks/{name}.py`.",
+        f"{platform.platform()}. Command: `{command_line(f'benchmarks/{name}.py')}`.",
         "",
         "| " + " | ".join(header) + " |",
         "|" + "---|" * len(header),
@@ -50,5 +50,7 @@ def write_results(
     lines += ["| " + " | ".join(row) + " |" for row in rows]
     text = "\n".join(lines) + "\n"
     print(text)
-    atomic_write_text(RESULTS / f"{name}.md", text)
-    atomic_write_json(RESULTS / f"{name}.json", data)
+    folder = output_folder(out)
+    atomic_write_text(folder / f"{name}.md", text)
+    atomic_write_json(folder / f"{name}.json", data)
+    print(f"wrote {folder / name}.md and .json")

@@ -6,7 +6,7 @@ forecaster installed it also times windows + graphs (Social-STGCNN's complete gr
 on displacements) for all 15 parts and for the eth training part, which the reference took 437 s
 to preprocess.
 
-    python benchmarks/data_windows.py [--root DIR] [--out docs/results]
+    python benchmarks/data_windows.py [--root DIR] [--out DIR]
 """
 
 from __future__ import annotations
@@ -15,13 +15,13 @@ import argparse
 import resource
 import time
 import tracemalloc
-from pathlib import Path
 
 import numpy as np
 
 from crowdnav_geo.data import load_windows, read_trajectories, recording_path, split_recordings
 from crowdnav_geo.data.recordings import SCENES, SPLIT_PARTS
 from crowdnav_geo.io import atomic_write_json, atomic_write_text
+from crowdnav_geo.scripting import command_line, output_folder, run_script, script_parser
 
 
 def loop_windows(xy_rows: np.ndarray, seq_len: int = 20) -> int:
@@ -94,11 +94,18 @@ def time_loop(root: str | None) -> tuple[float, float]:
     return loop_s, ours_s
 
 
+def build_parser() -> argparse.ArgumentParser:
+    """The script's options."""
+    parser = script_parser(__doc__, out=True)
+    parser.add_argument(
+        "--root", default=None, help="ETH/UCY folder (default: $CROWDGEO_DATA, else the cache)"
+    )
+    return parser
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--root", default=None)
-    parser.add_argument("--out", default="docs/results")
-    args = parser.parse_args()
+    args = build_parser().parse_args()
+    out = output_folder(args.out)
     seconds, peak_mib, counts = time_ours(args.root)
     rss_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # before torch loads
     loop_s, ours_test_s = time_loop(args.root)
@@ -123,19 +130,21 @@ def main() -> None:
             "|---|---|---|---|---|",
             f"| windows, all 5 splits x 3 parts | {seconds:.2f} s (peak {peak_mib:.0f} MiB "
             f"traced, {rss_mib:.0f} MiB RSS) | reference: 437 s for eth train alone, with graphs "
-            f"(PAPER.md) | - | <= 10 s |",
+            f"| - | <= 10 s |",
             f"| windows, the 5 test parts | {ours_test_s:.2f} s | {loop_s:.2f} s "
             f"| {loop_s / ours_test_s:.0f}x | - |",
             f"| windows + graphs, all 15 parts | {graphs_all_s:.2f} s | - | - | - |",
-            f"| windows + graphs, eth train | {graphs_eth_s:.2f} s | 437 s (reference, PAPER.md) "
+            f"| windows + graphs, eth train | {graphs_eth_s:.2f} s | 437 s (reference) "
             f"| {437 / graphs_eth_s:.0f}x | - |",
         ]
     )
     print(table)
-    out = Path(args.out)
+    result["command"] = command_line("benchmarks/data_windows.py")
     atomic_write_json(out / "data_windows.json", result)
-    atomic_write_text(out / "data_windows.md", "# Data windows benchmark\n\n" + table + "\n")
+    text = f"# Data windows benchmark\n\n{table}\n\nCommand: `{result['command']}`\n"
+    atomic_write_text(out / "data_windows.md", text)
+    print(f"wrote {out / 'data_windows.md'} and .json")
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -6,14 +6,13 @@ Both runs train PPO (``MultiInputPolicy``, CPU, 1 torch thread) for the same num
 ``BatchedForecastDummyVecEnv`` (one forward pass per step). The timing includes PPO's updates.
 
 Run: ``python benchmarks/env_sb3_rollout_speed.py`` (about a minute). Prints a markdown table and
-writes ``docs/results/env_sb3_rollout_speed.json``.
+writes ``env_sb3_rollout_speed.json`` into ``--out`` (``--out docs/results`` to refresh the docs).
 """
 
 from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 import gymnasium as gym
 import torch
@@ -23,8 +22,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 import crowdnav_geo
 from crowdnav_geo.envs.sb3_vec_env import BatchedForecastDummyVecEnv
 from crowdnav_geo.io import atomic_write_json
-
-RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results" / "env_sb3_rollout_speed.json"
+from crowdnav_geo.scripting import command_line, output_folder, run_script, script_parser
 
 
 def timed_learn(venv: object, steps: int) -> float:
@@ -37,12 +35,17 @@ def timed_learn(venv: object, steps: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
+def build_parser() -> argparse.ArgumentParser:
+    """The script's options."""
+    parser = script_parser(__doc__, out=True)
+    parser.add_argument("--n-envs", type=int, default=8, help="sub-envs of both vector envs")
+    parser.add_argument("--steps", type=int, default=8192, help="timed PPO environment steps")
+    return parser
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--n-envs", type=int, default=8)
-    parser.add_argument("--steps", type=int, default=8192)
-    parser.add_argument("--out", type=Path, default=RESULTS)
-    args = parser.parse_args()
+    args = build_parser().parse_args()
+    out = output_folder(args.out) / "env_sb3_rollout_speed.json"
     torch.set_num_threads(1)
     config = {"num_humans": 10}
     n = args.n_envs
@@ -59,18 +62,18 @@ def main() -> None:
     for name, rate in rows:
         print(f"| {name} | {rate:,.0f} |")
     atomic_write_json(
-        args.out,
+        out,
         {
             "benchmark": "env_sb3_rollout_speed",
-            "command": "python benchmarks/env_sb3_rollout_speed.py",
+            "command": command_line("benchmarks/env_sb3_rollout_speed.py"),
             "n_envs": n,
             "steps": args.steps,
             "crowdnav_geo": crowdnav_geo.__version__,
             "results": [{"vec_env": name, "steps_per_s": rate} for name, rate in rows],
         },
     )
-    print(f"wrote {args.out}")
+    print(f"wrote {out}")
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

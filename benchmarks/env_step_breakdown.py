@@ -18,6 +18,7 @@ import torch
 
 import crowdnav_geo  # noqa: F401
 from crowdnav_geo.envs import CrowdGeoEnv
+from crowdnav_geo.scripting import run_script, script_parser
 
 
 def timed(function: Any, bucket: dict[str, float], key: str) -> Any:
@@ -30,12 +31,17 @@ def timed(function: Any, bucket: dict[str, float], key: str) -> Any:
     return wrapper
 
 
+def build_parser() -> argparse.ArgumentParser:
+    """The script's options (it writes no file)."""
+    parser = script_parser(__doc__)
+    parser.add_argument("--steps", type=int, default=3000, help="timed environment steps")
+    parser.add_argument("--humans", type=int, default=20, help="humans in the crowd")
+    parser.add_argument("--forecaster", default="gnn", help="forecaster in the loop")
+    return parser
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=3000)
-    parser.add_argument("--humans", type=int, default=20)
-    parser.add_argument("--forecaster", default="gnn")
-    args = parser.parse_args()
+    args = build_parser().parse_args()
     torch.set_num_threads(1)
     env = CrowdGeoEnv(config={"num_humans": args.humans, "forecast": {"name": args.forecaster}})
     bucket = {"sim": 0.0, "forecaster": 0.0}
@@ -67,4 +73,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -1,4 +1,4 @@
-"""Steps per second of CrowdGeo-v0 against the issue's targets.
+"""Steps per second of CrowdGeo-v0 against the project's targets.
 
 Cases (random holonomic actions; single envs: ``step()`` is timed, resets are timed apart and
 reported as ms per reset; vector envs: their autoresets are inside the timing):
@@ -11,7 +11,7 @@ reported as ms per reset; vector envs: their autoresets are inside the timing):
    forecasting one env at a time.
 
 Run: ``python benchmarks/env_step_speed.py`` (about a minute). Prints a markdown table and writes
-``docs/results/env_step_speed.json``.
+``env_step_speed.{md,json}`` into ``--out`` (``--out docs/results`` refreshes the docs).
 """
 
 from __future__ import annotations
@@ -20,7 +20,6 @@ import argparse
 import os
 import platform
 import time
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -32,8 +31,7 @@ from crowdnav_geo.envs import CrowdGeoEnv
 from crowdnav_geo.envs.process_vector_env import ProcessBatchedVectorEnv
 from crowdnav_geo.envs.vector_env import BatchedForecastVectorEnv
 from crowdnav_geo.io import atomic_write_json, atomic_write_text
-
-RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results" / "env_step_speed.json"
+from crowdnav_geo.scripting import command_line, output_folder, run_script, script_parser
 
 
 def time_single(config: dict[str, Any], seconds: float, seed: int = 0) -> tuple[float, float]:
@@ -82,14 +80,20 @@ def time_vector(envs: Any, seconds: float, seed: int = 0) -> float:
     return rate
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def build_parser() -> argparse.ArgumentParser:
+    """The script's options."""
+    parser = script_parser(__doc__, out=True)
     parser.add_argument("--seconds", type=float, default=8.0, help="timed seconds per case")
-    parser.add_argument("--forecaster", default="gnn", help="forecaster of cases 2 and 3 (gnn)")
-    parser.add_argument("--num-envs", type=int, default=16)
+    parser.add_argument("--forecaster", default="gnn", help="forecaster of cases 2 and 3")
+    parser.add_argument("--num-envs", type=int, default=16, help="sub-envs of the vector cases")
     parser.add_argument("--workers", type=int, default=0, help="processes (0: CPUs, at most 4)")
-    parser.add_argument("--out", type=Path, default=RESULTS)
-    args = parser.parse_args()
+    return parser
+
+
+def main() -> None:
+    args = build_parser().parse_args()
+    out = output_folder(args.out) / "env_step_speed.json"
+    command = command_line("benchmarks/env_step_speed.py")
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     torch.set_num_threads(1)
     fc = {"name": args.forecaster}
@@ -127,19 +131,19 @@ def main() -> None:
     table = "\n".join(lines)
     print(table)
     atomic_write_text(
-        args.out.with_suffix(".md"),
+        out.with_suffix(".md"),
         "# CrowdGeo step speed\n\n"
-        f"`python benchmarks/env_step_speed.py --seconds {args.seconds}` on {platform.machine()}, "
+        f"`{command}` ({args.seconds} s per case) on {platform.machine()}, "
         f"{os.cpu_count()} CPUs, 1 torch thread, load average {load:.1f} at the start. "
         "Random holonomic actions; single-env rows time `step()` only (resets are timed apart); "
         "vector rows include their autoresets.\n\n"
         f"{table}\n",
     )
     atomic_write_json(
-        args.out,
+        out,
         {
             "benchmark": "env_step_speed",
-            "command": "python benchmarks/env_step_speed.py",
+            "command": command,
             "seconds_per_case": args.seconds,
             "crowdnav_geo": crowdnav_geo.__version__,
             "torch": torch.__version__,
@@ -149,8 +153,8 @@ def main() -> None:
             "results": rows,
         },
     )
-    print(f"wrote {args.out} and {args.out.with_suffix('.md')}")
+    print(f"wrote {out} and {out.with_suffix('.md')}")
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -1,6 +1,6 @@
 """Evaluation speed: the univ test split (24,334 pedestrian-windows x 20 samples), deploy weights.
 
-Target (issue 3): <= 5 s; the reference takes 76 s (plus 297 s of preprocessing). Reports one
+Target: <= 5 s; the reference takes 76 s (plus 297 s of preprocessing). Reports one
 sampling seed (the target's definition) and the three seeds the table uses, plus window loading.
 """
 
@@ -15,13 +15,20 @@ from _forecast_common import write_results
 from crowdnav_geo.forecast import make_forecaster
 from crowdnav_geo.forecast.datasets import split_windows
 from crowdnav_geo.forecast.evaluate import evaluate
+from crowdnav_geo.scripting import output_folder, run_script, script_parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The script's options."""
+    parser = script_parser(__doc__, out=True)
+    parser.add_argument("--scene", default="univ", help="test split evaluated")
+    parser.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
+    return parser
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--scene", default="univ")
-    parser.add_argument("--threads", type=int, default=1)
-    args = parser.parse_args()
+    args = build_parser().parse_args()
+    output_folder(args.out)
     torch.set_num_threads(args.threads)
     start = time.perf_counter()
     windows = split_windows(args.scene, "test")
@@ -55,6 +62,7 @@ def main() -> None:
             }
         )
     write_results(
+        args.out,
         "forecast_eval_speed",
         "Forecaster evaluation speed (best-of-20, deploy weights)",
         [
@@ -72,4 +80,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

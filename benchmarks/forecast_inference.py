@@ -1,6 +1,6 @@
 """Forecaster latency: one 10-pedestrian scene and 64 scenes in one call (graph included).
 
-Targets (issue 3): <= 1 ms single scene, <= 5 ms for 64 scenes; the reference takes 14 ms for the
+Targets: <= 1 ms single scene, <= 5 ms for 64 scenes; the reference takes 14 ms for the
 graph plus 0.3 ms for the forward pass of one scene. Runs in a few seconds.
 """
 
@@ -15,6 +15,7 @@ from _forecast_common import timed, write_results
 from crowdnav_geo.forecast import make_forecaster
 from crowdnav_geo.forecast.gnn_forecaster import predict_steps
 from crowdnav_geo.forecast.graphs import build_graphs
+from crowdnav_geo.scripting import output_folder, run_script, script_parser
 
 
 def scenes(batch: int, peds: int, seed: int = 0) -> np.ndarray:
@@ -23,11 +24,17 @@ def scenes(batch: int, peds: int, seed: int = 0) -> np.ndarray:
     return (start + np.cumsum(rng.normal(0.3, 0.1, (batch, 8, peds, 2)), axis=1)).astype(np.float32)
 
 
+def build_parser() -> argparse.ArgumentParser:
+    """The script's options."""
+    parser = script_parser(__doc__, out=True)
+    parser.add_argument("--repeats", type=int, default=500, help="timed calls per case")
+    parser.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
+    return parser
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--repeats", type=int, default=500)
-    parser.add_argument("--threads", type=int, default=1)
-    args = parser.parse_args()
+    args = build_parser().parse_args()
+    output_folder(args.out)
     torch.set_num_threads(args.threads)
     gnn = make_forecaster("gnn")
     rows, data = [], {"threads": args.threads, "repeats": args.repeats, "cases": []}
@@ -97,6 +104,7 @@ def main() -> None:
         )
         data["cases"].append({"case": f"{name} 64x10", "predict_ms_median": float(np.median(ms))})
     write_results(
+        args.out,
         "forecast_inference",
         f"Forecaster inference latency (CPU, torch threads = {args.threads})",
         [
@@ -115,4 +123,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

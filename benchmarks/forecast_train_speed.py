@@ -1,6 +1,6 @@
 """Training speed on the eth split (2,785 windows): seconds per epoch and the 250-epoch total.
 
-Target (issue 3): a full 250-epoch run <= 3 min; the reference takes 4.9-7.0 s per epoch
+Target: a full 250-epoch run <= 3 min; the reference takes 4.9-7.0 s per epoch
 (35-42 min) plus 437 s of preprocessing. By default it times a few epochs per thread count and
 projects 250 (under 2 minutes); ``--full`` runs all 250 epochs with 1 thread.
 """
@@ -16,11 +16,13 @@ from _forecast_common import write_results
 from crowdnav_geo.forecast.batches import WindowTensors
 from crowdnav_geo.forecast.datasets import split_windows
 from crowdnav_geo.forecast.train import TrainConfig, train
+from crowdnav_geo.scripting import output_folder, run_script, script_parser
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--scene", default="eth")
+def build_parser() -> argparse.ArgumentParser:
+    """The script's options."""
+    parser = script_parser(__doc__, out=True)
+    parser.add_argument("--scene", default="eth", help="split trained on")
     parser.add_argument("--epochs", type=int, default=12, help="timed epochs per thread count")
     parser.add_argument(
         "--threads",
@@ -30,7 +32,12 @@ def main() -> None:
         help="thread counts to time (2 threads crawl when the CPU is shared)",
     )
     parser.add_argument("--full", action="store_true", help="run 250 epochs (1 thread)")
-    args = parser.parse_args()
+    return parser
+
+
+def main() -> None:
+    args = build_parser().parse_args()
+    output_folder(args.out)
     start = time.perf_counter()
     train_windows = split_windows(args.scene, "train")
     val_windows = split_windows(args.scene, "val")
@@ -75,6 +82,7 @@ def main() -> None:
             }
         )
     write_results(
+        args.out,
         "forecast_train_speed",
         f"Forecaster training speed ({args.scene} split, 250 epochs, batch 128)",
         [
@@ -93,4 +101,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -13,7 +13,7 @@ history buffer samples at that period):
 - curvature: ``|heading change| / step length`` between consecutive steps that are both longer
   than 0.1 m (slower steps are dominated by annotation noise), in 1/m, and the heading change.
 
-    python benchmarks/sim_realism.py   # ~1 min; writes docs/results/crowd_realism.{md,png,json}
+    python benchmarks/sim_realism.py   # ~1 min; writes crowd_realism.{md,png,json} into --out
 """
 
 from __future__ import annotations
@@ -27,10 +27,10 @@ import numpy as np
 from crowdnav_geo.crowd import CrowdSimulation
 from crowdnav_geo.data import RECORDINGS, SCENES, read_trajectories, recording_path
 from crowdnav_geo.io import atomic_path, atomic_write_json, atomic_write_text
+from crowdnav_geo.scripting import command_line, output_folder, run_script, script_parser
 
 FRAME_S = 0.4
 MIN_STEP_M = 0.1  # [m] steps shorter than this carry no reliable heading
-RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
 
 #: label -> (crowd config overrides, episodes, steps per episode)
 SIM_CROWDS: dict[str, tuple[dict, int, int]] = {
@@ -347,11 +347,20 @@ def markdown(data: dict, sims: dict, forecasts: dict, elapsed: float) -> str:
     return "\n".join(lines) + "\n"
 
 
+def build_parser() -> argparse.ArgumentParser:
+    """The script's options."""
+    parser = script_parser(__doc__, out=True)
+    parser.add_argument(
+        "--data-root",
+        default=None,
+        help="ETH/UCY folder (default: $CROWDGEO_DATA, else the cache)",
+    )
+    return parser
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data-root", default=None)
-    parser.add_argument("--out", type=Path, default=RESULTS)
-    args = parser.parse_args()
+    args = build_parser().parse_args()
+    out = output_folder(args.out)
     started = time.perf_counter()
     data = dataset_statistics(args.data_root)
     sims: dict[str, dict[str, np.ndarray]] = {}
@@ -380,19 +389,19 @@ def main() -> None:
             forecasts[name] = next(iter(per_size.values())).get(name, "n/a")  # type: ignore[assignment]
     print(forecasts)
     elapsed = time.perf_counter() - started
-    plot(data, sims, args.out / "crowd_realism.png")
-    atomic_write_text(args.out / "crowd_realism.md", markdown(data, sims, forecasts, elapsed))
+    plot(data, sims, out / "crowd_realism.png")
+    atomic_write_text(out / "crowd_realism.md", markdown(data, sims, forecasts, elapsed))
     atomic_write_json(
-        args.out / "crowd_realism.json",
+        out / "crowd_realism.json",
         {
-            "command": "python benchmarks/sim_realism.py",
+            "command": command_line("benchmarks/sim_realism.py"),
             "dataset": {k: summary(v) for k, v in data.items()},
             "simulated": {k: summary(v) for k, v in sims.items()},
             "forecasters": forecasts,
         },
     )
-    print(f"wrote {args.out / 'crowd_realism.md'}")
+    print(f"wrote {out / 'crowd_realism.md'}")
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

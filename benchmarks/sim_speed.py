@@ -6,7 +6,7 @@ the two simulators and the median per-step time is reported. A second part runs 
 ``--memory-steps`` steps (default 100,000; ``--memory-steps 1000000`` is the long check) and reports
 the growth of the resident set size.
 
-    python benchmarks/sim_speed.py            # ~1-2 min; prints a markdown table, writes JSON
+    python benchmarks/sim_speed.py            # ~1-2 min; writes sim_speed.{md,json} into --out
     python benchmarks/sim_speed.py --memory-steps 1000000
 
 Needs the ``bench`` extra (``pip install 'crowdnav-geo[bench]'``) for PySocialForce.
@@ -28,11 +28,17 @@ import numpy as np
 
 from crowdnav_geo.crowd import CrowdSimulation
 from crowdnav_geo.io import atomic_write_json, atomic_write_text
+from crowdnav_geo.scripting import (
+    command_line,
+    import_pysocialforce,
+    output_folder,
+    run_script,
+    script_parser,
+)
 
 SIZES = (5, 20, 100, 200)
 STEP_S = 0.4  # [s] control step of both simulators
 RUN_STEPS = 50  # steps per timed run (20 s: the crossing, the jam in the middle, the arrival)
-DEFAULT_JSON = Path(__file__).resolve().parents[1] / "docs" / "results" / "sim_speed.json"
 
 PSF_SCENE = """
 [scene]
@@ -111,8 +117,7 @@ def time_ours(sim: CrowdSimulation, seed: int, steps: int) -> float:
 
 
 def time_psf(state: np.ndarray, config_file: str, steps: int) -> float:
-    import pysocialforce
-
+    pysocialforce = import_pysocialforce()  # without its file.log in the current folder
     simulator = pysocialforce.Simulator(
         state.copy(), groups=None, obstacles=None, config_file=config_file
     )
@@ -214,13 +219,27 @@ def memory_run(steps: int, backend: str) -> dict[str, float]:
     }
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def build_parser() -> argparse.ArgumentParser:
+    """The script's options."""
+    parser = script_parser(__doc__, out=True)
     parser.add_argument("--budget", type=float, default=6.0, help="seconds of timing per size")
-    parser.add_argument("--memory-steps", type=int, default=100_000)
-    parser.add_argument("--backend", default="auto", choices=["auto", "numpy", "numba"])
-    parser.add_argument("--json", type=Path, default=DEFAULT_JSON)
-    args = parser.parse_args()
+    parser.add_argument(
+        "--memory-steps", type=int, default=100_000, help="steps of the memory check"
+    )
+    parser.add_argument(
+        "--backend",
+        default="auto",
+        choices=["auto", "numpy", "numba"],
+        help="social-force backend of our simulator",
+    )
+    return parser
+
+
+def main() -> None:
+    args = build_parser().parse_args()
+    json_path = output_folder(args.out) / "sim_speed.json"
+    command = command_line("benchmarks/sim_speed.py")
+    import_pysocialforce()  # fails here, not after the timing, when the bench extra is missing
     logging.disable(logging.INFO)  # PySocialForce logs every construction
 
     probe = make_ours(5, 0, args.backend, "default")
@@ -241,13 +260,11 @@ def main() -> None:
     )
     from importlib.metadata import version
 
-    import pysocialforce  # noqa: F401  (for the version below)
-
     atomic_write_json(
-        args.json,
+        json_path,
         {
             "benchmark": "benchmarks/sim_speed.py",
-            "command": "python benchmarks/sim_speed.py",
+            "command": command,
             "backend": backend,
             "step_s": STEP_S,
             "presets": PRESETS,
@@ -267,9 +284,9 @@ def main() -> None:
     lines = [
         "# Crowd simulation speed",
         "",
-        f"`python benchmarks/sim_speed.py`; social-force backend {backend}; {STEP_S} s steps; "
+        f"`{command}`; social-force backend {backend}; {STEP_S} s steps; "
         f"medians of alternating {RUN_STEPS}-step runs, garbage collector paused; numbers in "
-        f"`{args.json.name}`. Circle crossing (CrowdNav's 4 m radius up to 20 people, larger "
+        f"`{json_path.name}`. Circle crossing (CrowdNav's 4 m radius up to 20 people, larger "
         "beyond), no robot, pedestrians stop at their goals, same spawns for both simulators.",
         "",
         "- *default*: 0.1 s pymunk sub-steps, social force on each (the library default).",
@@ -294,10 +311,10 @@ def main() -> None:
         f"{memory['rss_end_mib']:.1f} MiB (growth {memory['rss_growth_mib']:+.2f} MiB). "
         "`--memory-steps 1000000` runs the long check.",
     ]
-    markdown_path = args.json.with_suffix(".md")
+    markdown_path = json_path.with_suffix(".md")
     atomic_write_text(markdown_path, "\n".join(lines) + "\n")
-    print(f"wrote {args.json} and {markdown_path}")
+    print(f"wrote {json_path} and {markdown_path}")
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

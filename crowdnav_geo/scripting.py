@@ -132,6 +132,10 @@ def import_pysocialforce() -> Any:
         os.chdir(scratch)
         try:
             import pysocialforce
+        except ImportError as error:
+            raise SystemExit(
+                f"PySocialForce is missing ({error}): pip install 'crowdnav-geo[bench]'"
+            ) from error
         finally:
             os.chdir(previous)
             for name in list(logging.root.manager.loggerDict):
