@@ -3,13 +3,14 @@
 Each turns a policy's action into the robot's velocity command [m/s] for one control step.
 Continuous actions are ``Box(-1, 1)`` and are scaled to the preferred speed here; an action outside
 the box is clipped to it (and holonomic ones then to the unit disc), never rejected. A NaN or inf
-action raises :class:`InvalidActionError`.
+action, one of the wrong shape, and anything that is not real numbers (complex, strings, bools,
+dicts, other objects) raise :class:`InvalidActionError`.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -21,7 +22,7 @@ from crowdnav_geo.registry import lookup, registering
 
 
 class InvalidActionError(CrowdGeoError, ValueError):
-    """An action that is NaN/inf or has the wrong shape."""
+    """An action that is NaN/inf, has the wrong shape, or is not real numbers."""
 
 
 class ActionType:
@@ -54,8 +55,27 @@ def make_action_type(config: EnvConfig) -> ActionType:
     return cls(config)
 
 
+def _real_array(action: Any) -> np.ndarray:
+    """``action`` as a numpy array of real numbers (int or float), else InvalidActionError.
+
+    Complex numbers (whose imaginary part a float conversion would drop), strings, bools, dicts
+    and arbitrary objects are rejected rather than converted.
+    """
+    if isinstance(action, str | bytes | Mapping):
+        raise InvalidActionError(f"action must be numbers, got {type(action).__name__} {action!r}")
+    try:
+        array = np.asarray(action)
+    except (TypeError, ValueError) as error:  # ragged sequences and the like
+        raise InvalidActionError(f"action {action!r} is not an array of numbers: {error}") from None
+    if array.dtype.kind not in "iuf":
+        raise InvalidActionError(
+            f"action must be real numbers (int or float), got dtype {array.dtype}: {action!r}"
+        )
+    return array
+
+
 def _two_floats(action: Any) -> tuple[float, float]:
-    array = np.asarray(action, dtype=np.float64)
+    array = _real_array(action).astype(np.float64, copy=False)
     if array.shape != (2,):
         raise InvalidActionError(f"action must have shape (2,), got shape {array.shape}")
     a0, a1 = float(array[0]), float(array[1])
@@ -139,7 +159,10 @@ class DiscreteAction(ActionType):
 
     def velocity(self, action: Any, heading: float) -> tuple[float, float, float]:
         """Look the index up in the action table."""
-        array = np.asarray(action)
+        try:
+            array = _real_array(action)
+        except InvalidActionError:
+            array = np.zeros(0)  # reported below with the valid range
         if array.shape not in ((), (1,)) or not np.issubdtype(array.dtype, np.integer):
             raise InvalidActionError(
                 f"discrete action must be one integer in [0, {self.velocities.shape[0] - 1}], "

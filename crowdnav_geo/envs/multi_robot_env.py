@@ -12,12 +12,11 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
-from crowdnav_geo.config import apply_overrides
 from crowdnav_geo.envs.action import make_action_type
 from crowdnav_geo.envs.config import (
-    FORECAST_FRAME_PERIOD_S,
     PRED_FRAMES,
     EnvConfig,
+    crowd_config,
     make_env_config,
 )
 from crowdnav_geo.envs.forecasting import (
@@ -28,11 +27,13 @@ from crowdnav_geo.envs.forecasting import (
     oracle_forecast,
     predict_batch,
 )
+from crowdnav_geo.envs.guards import check_forecast, check_observation
 from crowdnav_geo.envs.metrics import EpisodeMetrics
 from crowdnav_geo.envs.observation import Observation, make_observation_type
 from crowdnav_geo.envs.reward import reward_terms, total_reward
 from crowdnav_geo.envs.state import CrowdState
-from crowdnav_geo.errors import ConfigError
+from crowdnav_geo.envs.wrappers import DictFlattener
+from crowdnav_geo.errors import ConfigError, SimulationError
 
 ROBOT_FEATURES = ("dx", "dy", "vx", "vy", "radius")
 
@@ -47,11 +48,22 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
     rewards and episode ends are the single-robot ones, per agent; a robot-robot contact is a
     collision for both. An agent that is done leaves ``agents`` and its robot stands still.
 
+    At the time limit every live agent is truncated, including one that also terminates (reaches
+    its goal or collides) on that step: its ``terminated`` and ``truncated`` are then both True,
+    so the step that empties ``agents`` always has every flag of one kind set (RLlib's
+    ``__all__`` flags) and the episode end is unambiguous for every agent.
+
+    ``flat_observation=True`` gives every agent one ``Box`` instead of the ``Dict`` (its keys
+    concatenated in order, as :class:`~crowdnav_geo.envs.wrappers.FlattenCrowdObservation` does
+    for the single-robot env), for clients that need Box spaces (SuperSuit's ``black_death_v3``,
+    RLlib's default encoders).
+
     Args:
         num_robots: R >= 1.
         config: :class:`~crowdnav_geo.envs.config.EnvConfig` overrides.
         preset: Base config (see :data:`~crowdnav_geo.envs.config.PRESETS`).
         render_mode: None or ``"rgb_array"`` (draws the crowd with robot_0).
+        flat_observation: Observations as one float32 ``Box`` per agent instead of a ``Dict``.
     """
 
     metadata: dict[str, Any] = {  # noqa: RUF012
@@ -66,6 +78,7 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
         config: Mapping[str, Any] | EnvConfig | None = None,
         preset: str = "circle_crossing",
         render_mode: str | None = None,
+        flat_observation: bool = False,
     ) -> None:
         if num_robots < 1:
             raise ConfigError(f"num_robots must be >= 1, got {num_robots}")
@@ -89,19 +102,14 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
                 "robots": spaces.Box(self._robot_low, self._robot_high, dtype=np.float32),
             }
         )
+        self._flatten = DictFlattener(self._space) if flat_observation else None
+        self._agent_space: spaces.Space[Any] = (
+            self._space if self._flatten is None else self._flatten.space
+        )
         self._action_space = self._action_type.space()
-        from crowdnav_geo.crowd import CrowdConfig, CrowdSimulation
+        from crowdnav_geo.crowd import CrowdSimulation
 
-        crowd = {
-            "scenario": self.config.scenario,
-            "num_humans": self.config.num_humans,
-            "dt": self.config.dt,
-            "frame_period": FORECAST_FRAME_PERIOD_S,
-            "robot_radius": self.config.robot.radius,
-            "num_robots": num_robots,
-            **self.config.crowd,
-        }
-        self._crowd_config = apply_overrides(CrowdConfig(), crowd, where="config.crowd")
+        self._crowd_config = crowd_config(self.config, num_robots)
         self._make_sim = CrowdSimulation
         self.sim = CrowdSimulation(self._crowd_config)
         name, checkpoint = self.config.forecast.name, self.config.forecast.checkpoint
@@ -110,9 +118,13 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
         self._renderer: Any = None
 
     # ------------------------------------------------------------------ spaces (cached)
-    def observation_space(self, agent: str) -> spaces.Dict:
-        """The same Dict space for every agent, built once (the same object on every call)."""
-        return self._space
+    def observation_space(self, agent: str) -> spaces.Space[Any]:
+        """The same space for every agent, built once (the same object on every call).
+
+        A ``Dict`` (the single-robot keys plus ``robots``), or its flat ``Box`` with
+        ``flat_observation=True``.
+        """
+        return self._agent_space
 
     def action_space(self, agent: str) -> spaces.Space[Any]:
         """The single-robot action space, built once."""
@@ -122,7 +134,11 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, Observation], dict[str, dict[str, Any]]]:
-        """Start an episode; ``seed`` seeds the world's generator."""
+        """Start an episode; ``seed`` seeds the world's generator.
+
+        ``options`` are ignored (PettingZoo's API test passes arbitrary ones); the config is fixed
+        at construction.
+        """
         if seed is not None:
             self._np_random, _ = seeding.np_random(seed)
         if self.config.scenario.startswith("replay"):  # see CrowdGeoEnv._begin_episode
@@ -166,7 +182,11 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
                     actions[agent], self._headings[i]
                 )
                 velocities[i] = vx, vy
-        collisions = self.sim.step(velocities)
+        try:
+            collisions = self.sim.step(velocities)
+        except SimulationError as error:
+            self.agents = []
+            raise SimulationError(f"step {self._steps + 1}: {error}") from error
         self._steps += 1
         previous = self._states
         self._states = [self._snapshot(i) for i in range(self.num_robots)]
@@ -203,16 +223,17 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
             observations[agent] = self._observe(i)
             rewards[agent] = total_reward(terms, self.config.reward)
             terminations[agent] = bool(hit[i]) or success
-            truncations[agent] = timeout and not terminations[agent]
+            truncations[agent] = timeout  # every live agent at the limit (see class docstring)
             info: dict[str, Any] = {
                 "rewards": terms,
                 "is_success": success,
                 "collision": bool(hit[i]),
-                "timeout": truncations[agent],
+                "timeout": timeout and not terminations[agent],
                 **self._metrics[i].step_info(),
             }
             if terminations[agent] or truncations[agent]:
                 outcome = "collision" if hit[i] else "success" if success else "timeout"
+                # the outcome names why it ended: a goal reached at the limit is a success
                 info["episode_metrics"] = self._metrics[i].summary(outcome, float(self.sim.time))
             infos[agent] = info
         self.agents = [a for a in self.agents if not (terminations[a] or truncations[a])]
@@ -281,6 +302,11 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
         )
 
     def _compute_forecast(self) -> HumanForecast:
+        forecast = self._raw_forecast()
+        check_forecast(forecast, step=self._steps, forecaster=self.config.forecast.name)
+        return forecast
+
+    def _raw_forecast(self) -> HumanForecast:
         name = self.config.forecast.name
         present = np.asarray(self.sim.humans.present, dtype=bool)
         if name == "none":
@@ -318,4 +344,7 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
                 others[row, 4] = other.robot_radius
             row += 1
         observation["robots"] = np.clip(others.reshape(-1), self._robot_low, self._robot_high)
+        check_observation(observation, step=self._steps, agent=self.possible_agents[i])
+        if self._flatten is not None:
+            return self._flatten(observation)  # type: ignore[return-value]
         return observation

@@ -256,3 +256,34 @@ def test_a_non_finite_state_names_the_body_and_step(monkeypatch):
     sim._velocities[2] = complex(math.nan, 0.0)  # human 1 (NaN spreads through the forces)
     with pytest.raises(SimulationError, match=r"step 2: .*human \d+ became NaN"):
         env.step(np.zeros(2))
+
+
+# ---------------------------------------------------------------- item: actions
+class _Opaque:
+    pass
+
+
+@pytest.mark.parametrize("kind", ["holonomic", "unicycle", "discrete"])
+@pytest.mark.parametrize(
+    "action",
+    [
+        np.array([0.5 + 0.5j, 0.1]),
+        [1j, 0.0],
+        3 + 0j,
+        "ab",
+        "1",
+        ["0.5", "0.5"],
+        {"vx": 1.0, "vy": 0.0},
+        _Opaque(),
+        [[0.1], [0.2, 0.3]],
+        np.array([True, False]),
+        None,
+    ],
+)
+def test_actions_that_are_not_real_numbers_raise(kind, action):
+    from crowdnav_geo.envs.action import InvalidActionError
+
+    env = _env(num_humans=2, action={"type": kind})
+    env.reset(seed=0)
+    with pytest.raises(InvalidActionError):
+        env.step(action)
