@@ -21,6 +21,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "crowdnav_geo.envs.cli",
     "crowdnav_geo.data.cli",
     "crowdnav_geo.forecast.cli",
+    "crowdnav_geo.policies.cli",
 )
 
 

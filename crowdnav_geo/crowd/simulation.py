@@ -32,6 +32,8 @@ from crowdnav_geo.errors import ConfigError, SimulationError
 from crowdnav_geo.sim.history import HistoryBuffer
 from crowdnav_geo.sim.world import AgentKind, Collision, World
 
+#: [m] a move longer than this within one physics sub-step is a teleport, not a walk
+_TELEPORT_M = 5.0
 _TIME_EPS_S = 1e-9
 #: [s] the burn-in goes on at most this much longer while a pedestrian stands on a robot's start
 BURN_IN_EXTENSION_S = 10.0
@@ -399,7 +401,10 @@ class CrowdSimulation:
             humans = self._positions[self.num_robots :]
             if alpha < 1.0 - 1e-6:
                 before = previous[self.num_robots :]
-                humans = before + alpha * (humans - before)
+                # a pedestrian teleported during the sub-step (entering from or leaving to its
+                # parking place) is recorded where it is now, not somewhere in between
+                moved = humans - before
+                humans = np.where(np.abs(moved) > _TELEPORT_M, humans, before + alpha * moved)
             self.history.append(humans.view(np.float64).reshape(-1, 2), self._present)
             self._next_frame += self.config.frame_period
 

@@ -64,8 +64,12 @@ class ObservationConfig:
     range: float = 20.0  # [m] relative positions are clipped to [-range, range]
     max_speed: float = 5.0  # [m/s] velocities are clipped to [-max_speed, max_speed]
     max_walls: int = 8  # crowd_walls only: nearest wall segments shown
+    # [m] humans whose centre is farther than this from the robot's are not shown (None: all)
+    sensor_range: float | None = None
 
     def __post_init__(self) -> None:
+        if self.sensor_range is not None and self.sensor_range <= 0.0:
+            raise ConfigError(f"observation.sensor_range must be > 0 m, got {self.sensor_range}")
         if self.max_walls < 1:
             raise ConfigError(f"observation.max_walls must be >= 1, got {self.max_walls}")
         if self.max_humans < 1:
@@ -185,16 +189,20 @@ class EnvConfig:
                 f"warmup_time must be >= 0 s and a multiple of the forecaster frame period "
                 f"{FORECAST_FRAME_PERIOD_S} s (so frames stay aligned), got {self.warmup_time}"
             )
-        ratio = FORECAST_FRAME_PERIOD_S / self.dt
-        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+        if self.dt > FORECAST_FRAME_PERIOD_S + 1e-9:
             raise ConfigError(
-                f"dt = {self.dt} s must divide the forecaster frame period "
-                f"{FORECAST_FRAME_PERIOD_S} s (e.g. 0.4, 0.2, 0.1)"
+                f"dt = {self.dt} s must be at most the forecaster frame period "
+                f"{FORECAST_FRAME_PERIOD_S} s (history frames are sampled every "
+                f"{FORECAST_FRAME_PERIOD_S} s whatever the control step, e.g. 0.25 s)"
             )
 
     @property
     def steps_per_frame(self) -> int:
-        """Control steps per forecaster frame (1 at the default 0.4 s)."""
+        """Control steps per forecaster frame, rounded (1 at the default 0.4 s; 2 at 0.25 s).
+
+        Exact only when ``dt`` divides the frame period; the environments instead forecast on
+        the step during which the simulation recorded a new history frame.
+        """
         return round(FORECAST_FRAME_PERIOD_S / self.dt)
 
     @property
@@ -324,6 +332,33 @@ PRESETS: dict[str, dict[str, Any]] = {
         "observation": {"type": "crowd_walls"},
     },
     "replay": {"scenario": "replay_zara1", "time_limit": 30.0},
+    "crowdnav": {  # CrowdGeo-CrowdNav-v0; sources and differences: crowdnav_geo.registration
+        "scenario": "circle_crossing",
+        "num_humans": 5,
+        "dt": 0.25,
+        "time_limit": 25.0,
+        "observation": {"max_humans": 5},
+        "crowd": {
+            "behavior": "orca",
+            "robot_visible": False,
+            "burn_in": 0.0,
+            "layout": {"circle_radius": 4.0},
+        },
+    },
+    "crowdnav_pp": {  # CrowdGeo-CrowdNavPP-v0
+        "scenario": "circle_crossing",
+        "num_humans": 20,
+        "dt": 0.25,
+        "time_limit": 50.0,
+        "observation": {"max_humans": 20, "sensor_range": 5.0},
+        "crowd": {
+            "behavior": "orca",
+            "robot_visible": False,
+            "burn_in": 0.0,
+            "layout": {"circle_radius": 8.48528137423857},  # 6 sqrt(2) m
+            "orca": {"safety_space": 0.15, "random_goal_changes": True, "v_pref_spread": 0.5},
+        },
+    },
 }
 
 

@@ -252,6 +252,7 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
         self._timeout = False
         self._needs_reset = False
         self._forecast_due = True
+        self._frames_seen = self.sim.history.frames_appended
         self._none_forecast = HumanForecast.empty(self._state.num_humans)
 
     def _snapshot(self) -> CrowdState:
@@ -295,9 +296,14 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
         self._timeout = (
             not (self._collision or self._success) and self._steps >= self.config.max_steps
         )
-        self._forecast_due = self._steps % self.config.steps_per_frame == 0
+        # a forecast is due on the step during which a history frame (0.4 s apart) was recorded;
+        # its true positions are the frame's, not the step's (they differ when dt = 0.25 s)
+        frames = self.sim.history.frames_appended
+        self._forecast_due = frames != self._frames_seen
+        self._frames_seen = frames
         if self._forecast_due:
-            self._metrics.record_frame(self._state.human_positions, self._state.human_present)
+            positions, present = self.sim.history.last(1)
+            self._metrics.record_frame(np.asarray(positions[0]), np.asarray(present[0]))
 
     def forecast_request(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The filled history [8, H, 2] and mask [H] a library forecaster needs now, else None."""

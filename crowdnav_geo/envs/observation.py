@@ -141,6 +141,9 @@ class CrowdObservation(ObservationType):
         human_mask = np.zeros(k, dtype=np.float32)
         forecast_mask = np.zeros(k, dtype=np.float32)
         order = nearest_humans(state, k)
+        sensor = self.config.observation.sensor_range
+        if sensor is not None and order.shape[0]:
+            order = order[np.hypot(*state.human_offsets[order].T) <= sensor]
         n = order.shape[0]
         if n:
             humans[:n, 0:2] = state.human_offsets[order]

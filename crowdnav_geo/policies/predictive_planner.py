@@ -18,6 +18,7 @@ not a learned policy.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -25,6 +26,7 @@ import numpy as np
 
 from crowdnav_geo.envs.config import FORECAST_FRAME_PERIOD_S, PRED_FRAMES
 from crowdnav_geo.envs.observation import point_segment_distance, unflatten
+from crowdnav_geo.policies.planners import Planner, build_config, goal_direction, register_planner
 from crowdnav_geo.policies.waypoints import waypoint
 
 WALL_THICKNESS_M = 0.05  # [m] radius of the simulation's wall segments
@@ -46,20 +48,22 @@ class PredictivePlannerConfig:
     discount: float = 0.9  # gamma per frame: near-term conflicts matter more
 
 
-class PredictivePlanner:
+@register_planner("predictive")
+class PredictivePlanner(Planner):
     """Chooses a holonomic action in [-1, 1]^2 from a ``crowd`` observation.
 
     Args:
         config: Cost weights. The defaults were picked on 20 circle-crossing episodes (seeds
             0-19) with the oracle forecaster, from 4 settings tried.
+        **overrides: Fields of :class:`PredictivePlannerConfig` to change.
 
     Example:
         >>> planner = PredictivePlanner()
         >>> action = planner.act(observation)  # doctest: +SKIP
     """
 
-    def __init__(self, config: PredictivePlannerConfig | None = None) -> None:
-        self.config = config or PredictivePlannerConfig()
+    def __init__(self, config: PredictivePlannerConfig | None = None, **overrides: Any) -> None:
+        self.config = build_config(PredictivePlannerConfig(), config, overrides)
         c = self.config
         if not 1 <= c.horizon_frames <= PRED_FRAMES:
             raise ValueError(f"horizon_frames must be in [1, {PRED_FRAMES}]")
@@ -146,51 +150,35 @@ class PredictivePlanner:
             close * weights
         ).mean(axis=1)
 
-    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+    def act(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         """The cheapest candidate action, ``float32 [2]`` in the unit disc.
 
         With walls in the observation the cost aims at a visibility-graph waypoint (see
         :mod:`crowdnav_geo.policies.waypoints`) instead of the goal when a wall blocks the way.
         """
-        if "walls" in observation and observation["wall_mask"].any():
-            robot = observation["robot"]
-            segments = observation["walls"].reshape(-1, 2, 2)[observation["wall_mask"] > 0.5]
-            clearance = float(robot[4]) + WALL_THICKNESS_M + WAYPOINT_MARGIN_M
-            target = waypoint(robot[0:2], segments.astype(np.float64), clearance)
-            observation = dict(observation)
-            observation["robot"] = robot.copy()
-            observation["robot"][0:2] = target
+        observation = aim_at_waypoint(observation)
         actions = self.candidates(observation)
         best = int(np.argmin(self.costs(observation, actions)))
         return actions[best].astype(np.float32)
 
-    def __call__(self, observation: dict[str, np.ndarray], *_: Any) -> np.ndarray:
-        """Alias of :meth:`act`, so the planner can stand in for a policy callable."""
-        return self.act(observation)
+
+def aim_at_waypoint(observation: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The observation with its goal replaced by a visibility-graph waypoint when walls block it."""
+    observation = dict(observation)
+    if "walls" in observation and observation["wall_mask"].any():
+        robot = observation["robot"]
+        segments = observation["walls"].reshape(-1, 2, 2)[observation["wall_mask"] > 0.5]
+        clearance = float(robot[4]) + WALL_THICKNESS_M + WAYPOINT_MARGIN_M
+        target = waypoint(robot[0:2], segments.astype(np.float64), clearance)
+        observation["robot"] = robot.copy()
+        observation["robot"][0:2] = target
+    return observation
 
 
-class GoalSeekingPlanner:
+@register_planner("goal")
+class GoalSeekingPlanner(Planner):
     """Heads straight for the goal at the preferred speed, ignoring everyone (a lower bound)."""
 
-    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+    def act(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         """Unit action towards the goal, slowing down to stop on it."""
-        robot = observation["robot"]
-        goal = robot[0:2].astype(np.float64)
-        distance = float(np.hypot(*goal))
-        if distance < 1e-6:
-            return np.zeros(2, np.float32)
-        reach = min(1.0, distance / (float(robot[5]) * FORECAST_FRAME_PERIOD_S))
-        return (goal / distance * reach).astype(np.float32)
-
-
-PLANNERS: dict[str, type[PredictivePlanner] | type[GoalSeekingPlanner]] = {
-    "predictive": PredictivePlanner,
-    "goal": GoalSeekingPlanner,
-}
-
-
-def make_planner(name: str) -> PredictivePlanner | GoalSeekingPlanner:
-    """The planner registered under ``name`` (``predictive`` or ``goal``)."""
-    if name not in PLANNERS:
-        raise ValueError(f"unknown planner {name!r}; valid: {', '.join(sorted(PLANNERS))}")
-    return PLANNERS[name]()
+        return goal_direction(observation, FORECAST_FRAME_PERIOD_S).astype(np.float32)

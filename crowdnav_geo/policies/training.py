@@ -1,12 +1,15 @@
-"""Train and evaluate Stable-Baselines3 agents on CrowdGeo; save them as ``agents/<name>/``.
+"""Train Stable-Baselines3 agents on CrowdGeo and save them as ``agents/<name>/``.
 
 An agent folder holds ``model.zip`` (SB3's own format, loaded without unpickling arbitrary
 objects beyond what SB3 stores) and ``card.json``: the exact env id and config it was trained on,
-the seed, the command, library versions and the measured evaluation metrics.
+its forecaster, the seed, the shell command, library versions, the wall-clock training time and
+the test-set table. ``checkpoints/`` holds the newest resumable checkpoint and ``tb/`` the
+TensorBoard logs.
 """
 
 from __future__ import annotations
 
+import json
 import platform
 import shutil
 import tempfile
@@ -19,10 +22,8 @@ import gymnasium as gym
 import numpy as np
 
 from crowdnav_geo._version import __version__
-from crowdnav_geo.envs.metrics import aggregate_episodes, json_ready
 from crowdnav_geo.errors import CheckpointError
 from crowdnav_geo.io import atomic_path, atomic_write_json
-from crowdnav_geo.policies.evaluation import run_episode
 
 
 def _versions() -> dict[str, str]:
@@ -40,6 +41,220 @@ def _versions() -> dict[str, str]:
     }
 
 
+#: Algorithms ``train_agent`` trains (SB3 class names).
+ALGORITHMS = {"ppo": "PPO", "sac": "SAC"}
+#: Where agent names are looked up: ``agents/<name>/`` of the checkout.
+AGENTS_DIR = Path(__file__).resolve().parents[2] / "agents"
+CHECKPOINT_DIR = "checkpoints"
+
+
+def _algorithm_class(algo: str) -> Any:
+    import stable_baselines3
+
+    from crowdnav_geo.registry import lookup
+
+    return getattr(stable_baselines3, lookup("algorithm", algo, ALGORITHMS))
+
+
+def _make_env(env_id: str, config: Mapping[str, Any], n_envs: int, algo: str) -> Any:
+    from crowdnav_geo.envs.sb3_vec_env import BatchedForecastDummyVecEnv
+
+    return BatchedForecastDummyVecEnv(max(1, n_envs), env_id=env_id, config=config)
+
+
+def _policy_kwargs(extractor: str | None) -> dict[str, Any]:
+    if extractor is None:
+        return {}
+    if extractor == "attention":
+        from crowdnav_geo.policies.extractors import CrowdAttentionExtractor
+
+        return {"features_extractor_class": CrowdAttentionExtractor}
+    raise CheckpointError(f"unknown extractor {extractor!r}; valid: None, 'attention'")
+
+
+def _save_model(model: Any, path: Path) -> None:
+    """``model.save`` into ``path`` atomically (SB3 writes the zip itself)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        model.save(Path(tmp) / "model.zip")
+        with atomic_path(path) as target:
+            shutil.copyfile(Path(tmp) / "model.zip", target)
+
+
+def _latest_checkpoint(folder: Path) -> tuple[Path, int] | None:
+    best: tuple[Path, int] | None = None
+    for path in folder.glob("step_*.zip"):
+        try:
+            steps = int(path.stem.split("_", 1)[1])
+        except ValueError:
+            continue
+        if best is None or steps > best[1]:
+            best = (path, steps)
+    return best
+
+
+def _callbacks(out: Path, every: int, total: int, done: int, progress: bool) -> list[Any]:
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Periodic(BaseCallback):  # type: ignore[misc]
+        """Atomic resumable checkpoints every ``every`` env steps, and a tqdm bar."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.next_save = (done // every + 1) * every if every > 0 else None
+            self.bar: Any = None
+
+        def _on_training_start(self) -> None:
+            if progress:
+                from tqdm.auto import tqdm
+
+                self.bar = tqdm(total=total, initial=done, unit="step", desc="training")
+
+        def _on_step(self) -> bool:
+            steps = self.model.num_timesteps
+            if self.bar is not None:
+                self.bar.update(steps - self.bar.n)
+            if self.next_save is not None and steps >= self.next_save:
+                _save_model(self.model, out / CHECKPOINT_DIR / f"step_{steps}.zip")
+                for old in (out / CHECKPOINT_DIR).glob("step_*.zip"):
+                    if old.name != f"step_{steps}.zip":
+                        old.unlink(missing_ok=True)
+                self.next_save += every
+            return True
+
+        def _on_training_end(self) -> None:
+            if self.bar is not None:
+                self.bar.close()
+
+    return [Periodic()]
+
+
+def train_agent(
+    out_dir: str | Path,
+    *,
+    algo: str = "ppo",
+    env_id: str = "CrowdGeo-CrowdNav-v0",
+    config: Mapping[str, Any] | None = None,
+    total_timesteps: int = 200_000,
+    seed: int = 0,
+    forecaster: str | None = None,
+    n_envs: int = 8,
+    extractor: str | None = "attention",
+    eval_episodes: int = 500,
+    eval_seed: int | None = None,
+    checkpoint_every: int = 50_000,
+    progress: bool = True,
+    tensorboard: bool = True,
+    command: str = "",
+    algo_kwargs: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Train an SB3 agent on ``env_id``; write ``out_dir/model.zip`` and ``out_dir/card.json``.
+
+    Sub-envs run in one :class:`~crowdnav_geo.envs.sb3_vec_env.BatchedForecastDummyVecEnv`, so the
+    forecaster makes one batched forward pass per step. Every ``checkpoint_every`` env steps the
+    model is saved atomically to ``out_dir/checkpoints/step_<N>.zip``; a later call with the same
+    ``out_dir`` resumes from the newest one (PPO exactly; SAC without its replay buffer).
+
+    Args:
+        out_dir: The agent folder (created).
+        algo: ``"ppo"`` or ``"sac"``.
+        env_id: Registered CrowdGeo id.
+        config: EnvConfig overrides (e.g. a ``--config`` TOML's contents), recorded in the card.
+        total_timesteps: Environment steps in total (summed over sub-envs).
+        seed: Seed of the algorithm and the sub-envs.
+        forecaster: Sets ``config["forecast"]["name"]`` (None: the config's or the id's).
+        n_envs: Sub-envs.
+        extractor: None (SB3's flatten-everything) or ``"attention"``
+            (:class:`~crowdnav_geo.policies.extractors.CrowdAttentionExtractor`).
+        eval_episodes: Test episodes of the deterministic policy for the card (0: none).
+        eval_seed: First test seed (None: the id's fixed test set, see
+            :func:`~crowdnav_geo.policies.evaluation.first_test_seed`).
+        checkpoint_every: Env steps between checkpoints (0: none).
+        progress: Show a tqdm progress bar.
+        tensorboard: Log to ``out_dir/tb`` (needs the ``tensorboard`` extra).
+        command: The shell command that produced it, recorded in the card.
+        algo_kwargs: Extra keyword arguments of the SB3 algorithm.
+
+    Returns:
+        The card.
+
+    Raises:
+        ConfigError: An unknown algorithm, env id or config key; ``total_timesteps < 1``.
+    """
+    import torch
+
+    from crowdnav_geo.errors import ConfigError
+    from crowdnav_geo.policies.evaluation import evaluate_policy
+
+    torch.set_num_threads(1)
+    cls = _algorithm_class(algo)
+    if total_timesteps < 1:
+        raise ConfigError(f"total_timesteps must be >= 1, got {total_timesteps}")
+    config = json.loads(json.dumps(dict(config or {})))
+    if forecaster is not None:
+        config.setdefault("forecast", {})["name"] = forecaster
+    gym.spec(env_id)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    env = _make_env(env_id, config, n_envs, algo)
+    env.seed(seed)
+    kwargs = dict(algo_kwargs or {})
+    if tensorboard:
+        kwargs.setdefault("tensorboard_log", str(out / "tb"))
+    resume = _latest_checkpoint(out / CHECKPOINT_DIR)
+    done = 0
+    if resume is not None:
+        model = cls.load(resume[0], env=env, device="cpu", custom_objects=_custom(extractor))
+        done = model.num_timesteps
+    else:
+        model = cls(
+            "MultiInputPolicy",
+            env,
+            seed=seed,
+            device="cpu",
+            verbose=0,
+            policy_kwargs=_policy_kwargs(extractor),
+            **kwargs,
+        )
+    start = time.perf_counter()
+    previous_seconds = _read_json(out / CHECKPOINT_DIR / "time.json").get("seconds", 0.0)
+    model.learn(
+        total_timesteps=max(0, total_timesteps - done),
+        reset_num_timesteps=resume is None,
+        callback=_callbacks(out, checkpoint_every, total_timesteps, done, progress),
+        tb_log_name=algo,
+    )
+    train_seconds = previous_seconds + time.perf_counter() - start
+    atomic_write_json(out / CHECKPOINT_DIR / "time.json", {"seconds": train_seconds})
+    env.close()
+    _save_model(model, out / "model.zip")
+    card: dict[str, Any] = {
+        "env_id": env_id,
+        "config": config,
+        "forecaster": _forecaster_of(env_id, config),
+        "algorithm": ALGORITHMS[algo],
+        "policy": "MultiInputPolicy",
+        "seed": seed,
+        "n_envs": n_envs,
+        "extractor": extractor,
+        "total_timesteps": total_timesteps,
+        "train_seconds": train_seconds,
+        "resumed_from_step": done,
+        "command": command,
+        "versions": _versions(),
+        "observation_space": _space_summary(model.observation_space),
+    }
+    if eval_episodes > 0:
+        atomic_write_json(out / "card.json", {**card, "eval": None})
+        result = evaluate_policy(
+            out, env_id, episodes=eval_episodes, seed=eval_seed, progress=progress
+        )
+        card["eval"] = {k: v for k, v in result.items() if k != "per_episode"}
+    else:
+        card["eval"] = None
+    atomic_write_json(out / "card.json", card)
+    return card
+
+
 def train_ppo(
     out_dir: str | Path,
     *,
@@ -52,116 +267,147 @@ def train_ppo(
     n_envs: int = 1,
     extractor: str | None = None,
 ) -> dict[str, Any]:
-    """Train PPO (``MultiInputPolicy``) and write ``out_dir/model.zip`` and ``out_dir/card.json``.
+    """:func:`train_agent` with PPO and none of its extras (the earlier example's defaults).
 
-    Args:
-        out_dir: The agent folder (created; files are replaced atomically).
-        env_id: Registered CrowdGeo id.
-        config: EnvConfig overrides, recorded in the card.
-        total_timesteps: PPO environment steps.
-        seed: Seed of PPO, the env and the evaluation episodes (``seed + 10_000 + i``).
-        eval_episodes: Episodes of the deterministic policy measured for the card.
-        command: The command line that produced it, recorded in the card.
-        n_envs: Parallel sub-envs; above 1 their forecasts share one forward pass per step
-            (:class:`~crowdnav_geo.envs.sb3_vec_env.BatchedForecastDummyVecEnv`).
-        extractor: None (SB3's default: flatten every key) or ``"attention"``
-            (:class:`~crowdnav_geo.policies.extractors.CrowdAttentionExtractor`).
-
-    Returns:
-        The card.
+    No progress bar, TensorBoard or checkpoints; evaluated on ``eval_episodes`` episodes from seed
+    ``seed + 10_000``.
     """
-    import torch
-    from stable_baselines3 import PPO
-
-    torch.set_num_threads(1)
-    config = dict(config or {})
-    env: Any
-    if n_envs > 1:
-        from crowdnav_geo.envs.sb3_vec_env import BatchedForecastDummyVecEnv
-
-        env = BatchedForecastDummyVecEnv(n_envs, env_id=env_id, config=config)
-    else:
-        env = gym.make(env_id, config=config)
-    policy_kwargs: dict[str, Any] = {}
-    if extractor == "attention":
-        from crowdnav_geo.policies.extractors import CrowdAttentionExtractor
-
-        policy_kwargs["features_extractor_class"] = CrowdAttentionExtractor
-    elif extractor is not None:
-        raise ValueError(f"unknown extractor {extractor!r}; valid: None, 'attention'")
-    model = PPO(
-        "MultiInputPolicy", env, seed=seed, device="cpu", verbose=0, policy_kwargs=policy_kwargs
+    return train_agent(
+        out_dir,
+        algo="ppo",
+        env_id=env_id,
+        config=config,
+        total_timesteps=total_timesteps,
+        seed=seed,
+        n_envs=n_envs,
+        extractor=extractor,
+        eval_episodes=eval_episodes,
+        eval_seed=seed + 10_000,
+        checkpoint_every=0,
+        progress=False,
+        tensorboard=False,
+        command=command,
     )
-    start = time.perf_counter()
-    model.learn(total_timesteps=total_timesteps)
-    train_seconds = time.perf_counter() - start
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory() as tmp:
-        model.save(Path(tmp) / "model.zip")
-        with atomic_path(out / "model.zip") as target:
-            shutil.copyfile(Path(tmp) / "model.zip", target)
-    metrics = evaluate_model(model, env_id, config, eval_episodes, seed + 10_000)
-    card = {
-        "env_id": env_id,
-        "config": config,
-        "algorithm": "PPO",
-        "policy": "MultiInputPolicy",
-        "seed": seed,
-        "n_envs": n_envs,
-        "extractor": extractor,
-        "total_timesteps": total_timesteps,
-        "train_seconds": train_seconds,
-        "command": command,
-        "versions": _versions(),
-        "eval": {
-            "episodes": eval_episodes,
-            "first_seed": seed + 10_000,
-            "metrics": json_ready(metrics),
-        },
-    }
-    atomic_write_json(out / "card.json", card)
-    env.close()
-    return card
 
 
-def evaluate_model(
-    model: Any, env_id: str, config: Mapping[str, Any], episodes: int, first_seed: int
-) -> dict[str, float]:
-    """Aggregate metrics of ``model``'s deterministic policy over ``episodes`` episodes."""
-    env = gym.make(env_id, config=dict(config))
-
-    def policy(observation: Any) -> Any:
-        return model.predict(observation, deterministic=True)[0]
-
-    summaries = [run_episode(env, policy, seed=first_seed + i) for i in range(episodes)]
-    env.close()
-    return aggregate_episodes(summaries)
+def _read_json(path: Path) -> dict[str, Any]:
+    try:
+        data: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+        return data
+    except (OSError, ValueError):
+        return {}
 
 
-def load_agent(agent_dir: str | Path) -> tuple[Any, dict[str, Any]]:
-    """Load ``agent_dir/model.zip`` and its card; the card's env id must be registered.
+def _custom(extractor: str | None) -> dict[str, Any]:
+    kwargs = _policy_kwargs(extractor)
+    return {"policy_kwargs": kwargs} if kwargs else {}
+
+
+def _forecaster_of(env_id: str, config: Mapping[str, Any]) -> str:
+    from crowdnav_geo.envs.config import make_env_config
+
+    preset = gym.spec(env_id).kwargs.get("preset", "circle_crossing")
+    return make_env_config(preset, config).forecast.name
+
+
+def _space_summary(space: Any) -> dict[str, list[int]]:
+    return {key: list(sub.shape) for key, sub in space.spaces.items()}
+
+
+def find_agent(name_or_path: str | Path) -> Path | None:
+    """The agent folder ``name_or_path`` (a path, or a name under ``agents/``), if it exists."""
+    path = Path(name_or_path)
+    for folder in (path, AGENTS_DIR / str(name_or_path)):
+        if folder.is_dir() and ((folder / "card.json").exists() or (folder / "model.zip").exists()):
+            return folder
+    return None
+
+
+def read_card(agent_dir: str | Path) -> dict[str, Any]:
+    """The agent's ``card.json``, checked for the keys evaluation needs.
 
     Raises:
-        CheckpointError: Missing files or a card without ``env_id``.
+        CheckpointError: Missing or unreadable card, or one without ``env_id``.
     """
-    import json
-
-    from stable_baselines3 import PPO
-
     folder = Path(agent_dir)
     card_path, model_path = folder / "card.json", folder / "model.zip"
     for path in (card_path, model_path):
         if not path.is_file():
             raise CheckpointError(f"{path}: missing (an agent folder holds model.zip + card.json)")
-    card = json.loads(card_path.read_text(encoding="utf-8"))
-    if "env_id" not in card:
+    try:
+        card: dict[str, Any] = json.loads(card_path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as error:
+        raise CheckpointError(f"{card_path}: not a readable JSON card ({error})") from error
+    if not isinstance(card, dict) or "env_id" not in card:
         raise CheckpointError(f"{card_path}: no 'env_id' key")
-    gym.spec(card["env_id"])
-    custom = {}
-    if card.get("extractor") == "attention":  # the class must be importable to rebuild the policy
-        from crowdnav_geo.policies.extractors import CrowdAttentionExtractor
+    return card
 
-        custom = {"policy_kwargs": {"features_extractor_class": CrowdAttentionExtractor}}
-    model = PPO.load(model_path, device="cpu", custom_objects=custom)
+
+def load_agent(agent_dir: str | Path) -> tuple[Any, dict[str, Any]]:
+    """Load ``agent_dir/model.zip`` with the SB3 algorithm its card names, and the card.
+
+    Raises:
+        CheckpointError: Missing files, a card without ``env_id`` or naming an unregistered one,
+            or a ``model.zip`` that is not a loadable SB3 archive (corrupt or truncated).
+    """
+    import zipfile
+
+    folder = Path(agent_dir)
+    card = read_card(folder)
+    if card["env_id"] not in gym.registry:
+        raise CheckpointError(f"{folder}: its card names the unknown env id {card['env_id']!r}")
+    algo = str(card.get("algorithm", "PPO")).lower()
+    if algo not in ALGORITHMS:
+        raise CheckpointError(f"{folder}: its card names the unknown algorithm {algo!r}")
+    cls = _algorithm_class(algo)
+    model_path = folder / "model.zip"
+    if not zipfile.is_zipfile(model_path):
+        raise CheckpointError(f"{model_path}: not a zip archive (corrupt or truncated model)")
+    try:
+        model = cls.load(model_path, device="cpu", custom_objects=_custom(card.get("extractor")))
+    except Exception as error:  # SB3 raises many kinds on a damaged archive
+        raise CheckpointError(f"{model_path}: cannot load the model ({error})") from error
     return model, card
+
+
+def agent_policy(
+    agent_dir: str | Path, env_id: str, overrides: Mapping[str, Any] | None = None
+) -> tuple[Any, dict[str, Any]]:
+    """The deterministic ``observation -> action`` of an agent, checked against ``env_id``.
+
+    Every check runs before any env step: the card's env id, its forecaster against the one
+    ``overrides`` asks for, and the model's observation space against the env's.
+
+    Raises:
+        CheckpointError: A missing/corrupt agent or a mismatch (the message names both sides).
+    """
+    from crowdnav_geo.envs.config import make_env_config
+
+    folder = Path(agent_dir)
+    model, card = load_agent(folder)
+    if card["env_id"] != env_id:
+        raise CheckpointError(
+            f"{folder}: trained on {card['env_id']!r}, not {env_id!r} (pass --env {card['env_id']})"
+        )
+    config = {**card.get("config", {}), **dict(overrides or {})}
+    preset = gym.spec(env_id).kwargs.get("preset", "circle_crossing")
+    trained = make_env_config(preset, card.get("config", {})).forecast.name
+    wanted = make_env_config(preset, config).forecast.name
+    if trained != wanted:
+        raise CheckpointError(
+            f"{folder}: trained with the {trained!r} forecaster, asked to run with {wanted!r}"
+        )
+    probe = gym.make(env_id, config=config)
+    try:
+        if _space_summary(probe.observation_space) != _space_summary(model.observation_space):
+            raise CheckpointError(
+                f"{folder}: the model's observation space {_space_summary(model.observation_space)}"
+                f" differs from {env_id}'s {_space_summary(probe.observation_space)}"
+            )
+    finally:
+        probe.close()
+
+    def act(observation: Any) -> Any:
+        return model.predict(observation, deterministic=True)[0]
+
+    return act, card

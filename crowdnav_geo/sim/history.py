@@ -35,6 +35,11 @@ class HistoryBuffer:
     def __len__(self) -> int:
         return min(self._count, self.capacity)
 
+    @property
+    def frames_appended(self) -> int:
+        """Frames appended since the last clear (not capped at the capacity)."""
+        return self._count
+
     def append(self, positions: np.ndarray, present: np.ndarray) -> None:
         """Add one frame: ``positions [agents, 2]`` m and ``present bool [agents]``."""
         slot = self._count % self.capacity

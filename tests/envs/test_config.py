@@ -33,7 +33,7 @@ def test_unknown_crowd_key_names_the_key():
 
 def test_bad_values_are_rejected():
     with pytest.raises(ConfigError, match="dt"):
-        make_env_config("circle_crossing", {"dt": 0.3})
+        make_env_config("circle_crossing", {"dt": 0.5})  # longer than a forecaster frame
     with pytest.raises(ConfigError, match="radius"):
         make_env_config("circle_crossing", {"robot": {"radius": -1.0}})
     with pytest.raises(ConfigError, match=r"forecast\.name"):

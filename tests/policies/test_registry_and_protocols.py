@@ -1,0 +1,167 @@
+"""Planner registry, the anchors' protocol ids, evaluate_policy and the policy CLI."""
+
+from __future__ import annotations
+
+import json
+import zipfile
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import crowdnav_geo  # noqa: F401
+from crowdnav_geo.cli import main
+from crowdnav_geo.envs.config import make_env_config
+from crowdnav_geo.errors import CheckpointError, ConfigError
+from crowdnav_geo.policies import available_planners, make_planner
+from crowdnav_geo.policies.evaluation import evaluate_policy
+from tests.policies.test_planner import observation_with_human_ahead
+
+PLANNER_NAMES = ("goal", "mpc", "orca", "predictive", "social_force")
+
+
+def test_registry_lists_every_planner_and_rejects_unknown_names():
+    assert set(PLANNER_NAMES) <= set(available_planners())
+    with pytest.raises(ConfigError, match="predictive"):
+        make_planner("predictiv")
+    with pytest.raises(ConfigError, match="num_sampels"):
+        make_planner("mpc", num_sampels=3)
+
+
+@pytest.mark.parametrize("name", PLANNER_NAMES)
+def test_planners_act_in_the_unit_disc_and_avoid_a_person_ahead(name):
+    planner = make_planner(name)
+    planner.reset()
+    action = planner.act(observation_with_human_ahead([0.0, 0.0]))
+    assert action.shape == (2,) and action.dtype == np.float32
+    assert np.hypot(*action) <= 1.0 + 1e-6
+    if name != "goal":  # everyone but the goal-seeker deviates or slows for the person 1.2 m ahead
+        assert abs(action[1]) > 0.05 or action[0] < 0.9
+
+
+def test_mpc_uses_the_forecast_spread():
+    """A wide forecast ellipse across the path makes the MPC keep farther off than a tight one."""
+    planner = make_planner("mpc")
+    tight = observation_with_human_ahead([0.0, 0.0])
+    wide = {k: v.copy() for k, v in tight.items()}
+    forecasts = wide["forecasts"].reshape(-1, 12, 5)
+    forecasts[0, :, 2:4] = 0.8
+    costs_tight = planner.costs(tight, planner.sequences(tight))
+    planner.reset()
+    costs_wide = planner.costs(wide, planner.sequences(wide))
+    assert costs_wide.min() > costs_tight.min()
+
+
+def test_mpc_is_deterministic_after_reset():
+    env = gym.make("CrowdGeo-CrowdNav-v0", config={"forecast": {"name": "constant_velocity"}})
+    runs = []
+    for _ in range(2):
+        result = evaluate_policy(
+            make_planner("mpc", num_samples=8),
+            "CrowdGeo-CrowdNav-v0",
+            episodes=2,
+            forecaster="constant_velocity",
+        )
+        runs.append([e["steps"] for e in result["per_episode"]])
+    assert runs[0] == runs[1]
+    env.close()
+
+
+def test_protocol_ids_follow_the_anchors():
+    crowdnav = make_env_config("crowdnav")
+    assert (crowdnav.num_humans, crowdnav.dt, crowdnav.time_limit) == (5, 0.25, 25.0)
+    assert crowdnav.crowd["behavior"] == "orca" and crowdnav.crowd["robot_visible"] is False
+    plus = make_env_config("crowdnav_pp")
+    assert (plus.num_humans, plus.dt, plus.time_limit) == (20, 0.25, 50.0)
+    assert plus.observation.sensor_range == 5.0
+    assert plus.crowd["layout"]["circle_radius"] == pytest.approx(6 * 2**0.5)
+    assert plus.crowd["orca"]["random_goal_changes"] is True
+
+
+def test_sensor_range_hides_far_humans_and_forecasts_stay_on_frames():
+    env = gym.make("CrowdGeo-CrowdNavPP-v0", config={"forecast": {"name": "constant_velocity"}})
+    observation, _ = env.reset(seed=10_000)
+    humans = observation["humans"].reshape(20, 6)
+    shown = observation["human_mask"] > 0.5
+    assert np.all(np.hypot(humans[shown, 0], humans[shown, 1]) <= 5.0 + 1e-5)
+    unwrapped = env.unwrapped
+    due = []
+    for _ in range(8):  # 2 s of 0.25 s steps: frames (0.4 s) are recorded on 5 of them
+        env.step(np.zeros(2, np.float32))
+        due.append(unwrapped._forecast_due)
+    assert sum(due) == 5
+    env.close()
+
+
+def test_evaluate_policy_reports_wilson_intervals_on_the_test_set():
+    result = evaluate_policy("goal", "CrowdGeo-CrowdNav-v0", episodes=3, forecaster="none")
+    assert result["first_seed"] == 10_000 and result["episodes"] == 3
+    low, high = result["metrics"]["success_ci"]
+    assert 0.0 <= low <= result["metrics"]["success_rate"] <= high <= 1.0
+    with pytest.raises(ConfigError, match="episodes"):
+        evaluate_policy("goal", "CrowdGeo-CrowdNav-v0", episodes=0)
+
+
+def test_cli_bad_input_is_a_clean_error(capsys):
+    assert main(["policy", "evaluate", "--planner", "predictiv", "--episodes", "1"]) == 2
+    assert "Did you mean 'predictive'" in capsys.readouterr().err
+    assert main(["policy", "evaluate", "--planner", "goal", "--episodes", "0"]) == 2
+    assert "--episodes" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["policy", "train", "--algo", "dqn"])
+    assert "invalid choice" in capsys.readouterr().err
+
+
+def test_cli_evaluates_a_planner_as_json(capsys):
+    args = ["policy", "evaluate", "--planner", "orca", "--env", "CrowdGeo-CrowdNav-v0"]
+    assert main([*args, "--episodes", "2", "--forecaster", "none", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["policy"] == "orca" and len(result["per_episode"]) == 2
+
+
+@pytest.fixture(scope="module")
+def tiny_agent(tmp_path_factory):
+    from crowdnav_geo.policies.training import train_agent
+
+    out = tmp_path_factory.mktemp("agents") / "tiny"
+    card = train_agent(
+        out,
+        env_id="CrowdGeo-CrowdNav-v0",
+        forecaster="constant_velocity",
+        total_timesteps=64,
+        n_envs=2,
+        eval_episodes=2,
+        checkpoint_every=32,
+        progress=False,
+        tensorboard=False,
+        algo_kwargs={"n_steps": 32, "batch_size": 32},
+    )
+    return out, card
+
+
+def test_train_agent_writes_a_card_and_a_resumable_checkpoint(tiny_agent):
+    out, card = tiny_agent
+    for key in ("env_id", "config", "seed", "forecaster", "command", "versions", "train_seconds"):
+        assert key in card
+    assert card["forecaster"] == "constant_velocity"
+    assert card["eval"]["episodes"] == 2 and "success_ci" in card["eval"]["metrics"]
+    assert list((out / "checkpoints").glob("step_*.zip"))
+
+
+def test_agent_mismatches_and_corrupt_models_fail_before_any_step(tiny_agent, tmp_path):
+    out, _ = tiny_agent
+    with pytest.raises(CheckpointError, match="CrowdGeo-CrowdNav-v0"):
+        evaluate_policy(out, "CrowdGeo-CrowdNavPP-v0", episodes=1)
+    with pytest.raises(CheckpointError, match="forecaster"):
+        evaluate_policy(out, "CrowdGeo-CrowdNav-v0", episodes=1, forecaster="oracle")
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "card.json").write_text((out / "card.json").read_text())
+    data = (out / "model.zip").read_bytes()
+    (broken / "model.zip").write_bytes(data[: len(data) // 2])
+    with pytest.raises(CheckpointError, match="model"):
+        evaluate_policy(broken, "CrowdGeo-CrowdNav-v0", episodes=1)
+    with zipfile.ZipFile(broken / "model.zip", "w") as archive:
+        archive.writestr("data", "not a model")
+    with pytest.raises(CheckpointError, match="model"):
+        evaluate_policy(broken, "CrowdGeo-CrowdNav-v0", episodes=1)
