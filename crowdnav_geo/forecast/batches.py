@@ -106,36 +106,94 @@ class Batch:
 
 
 def make_batch(
-    data: WindowTensors, indices: np.ndarray, rotation: np.ndarray | None = None
+    data: WindowTensors,
+    indices: np.ndarray,
+    rotation: np.ndarray | None = None,
+    flip: np.ndarray | None = None,
+    scale: np.ndarray | None = None,
 ) -> Batch:
     """Assemble windows ``indices`` into a batch trimmed to its widest window.
+
+    Augmentations (each optional, one value per window) act on the observed and the future
+    displacements alike: first a mirror y -> -y, then a rotation about the origin, then a
+    scale. Mirror and rotation keep every distance and dot product, so the cached graphs stay
+    valid; a scale changes kernel distances, so those windows' graphs are rebuilt from the
+    scaled exact geometry (:func:`~crowdnav_geo.forecast.graphs.build_graphs`).
 
     Args:
         data: The split's tensors.
         indices: int [N] window indices.
-        rotation: Optional angles [N] [rad] to rotate each window about the origin (augmentation).
+        rotation: Angles [N] [rad] to rotate each window by.
+        flip: bool [N]: mirror these windows (y -> -y).
+        scale: Factors [N] (> 0) to scale each window by.
     """
     indices = np.asarray(indices, dtype=np.int64)
     index = torch.from_numpy(indices)
     width = max(int(data.num_peds[indices].max()), 1) if len(indices) else 1
     steps = data.obs_steps[index, :, :width]
     target = data.pred_steps[index, :, :width]
+    mask = data.mask[index, :width]
+    if flip is not None:
+        sign = torch.from_numpy(np.where(flip, -1.0, 1.0).astype(np.float32))[:, None, None]
+        steps, target = _mirror(steps, sign), _mirror(target, sign)
     if rotation is not None:
         cos = torch.from_numpy(np.cos(rotation).astype(np.float32))[:, None, None]
         sin = torch.from_numpy(np.sin(rotation).astype(np.float32))[:, None, None]
         steps = _rotate(steps, cos, sin)
         target = _rotate(target, cos, sin)
+    if scale is None:
+        graphs = data.graphs_of(indices, width)
+    else:
+        factor = torch.from_numpy(np.asarray(scale, dtype=np.float32))[:, None, None, None]
+        steps, target = steps * factor, target * factor
+        positions = data.obs_positions[index, :, :width]
+        with torch.no_grad():
+            graphs = build_graphs(
+                positions, mask, data.graph, scale=torch.from_numpy(np.asarray(scale))
+            )
     return Batch(
         nodes=steps.permute(0, 3, 1, 2).contiguous(),
-        graphs=data.graphs_of(indices, width),
+        graphs=graphs,
         target=target,
-        mask=data.mask[index, :width],
+        mask=mask,
     )
 
 
 def _rotate(xy: Tensor, cos: Tensor, sin: Tensor) -> Tensor:
     x, y = xy[..., 0], xy[..., 1]
     return torch.stack([cos * x - sin * y, sin * x + cos * y], dim=-1)
+
+
+def _mirror(xy: Tensor, sign: Tensor) -> Tensor:
+    return torch.stack([xy[..., 0], sign * xy[..., 1]], dim=-1)
+
+
+@dataclass(frozen=True)
+class Augmentation:
+    """Which random augmentations training applies (ours; the paper uses none).
+
+    Attributes:
+        rotation: Rotate every window by an angle uniform in [0, 2 pi).
+        flip: Mirror every window (y -> -y) with probability 1/2.
+        scale: Scale every window by a factor uniform in [1 - scale, 1 + scale]; 0 is off.
+    """
+
+    rotation: bool = False
+    flip: bool = False
+    scale: float = 0.0
+
+    def draw(
+        self, rng: np.random.Generator, count: int
+    ) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None]:
+        """Per-window ``(rotation [rad], flip, scale)`` for :func:`make_batch` (None = off).
+
+        Draws in that order from ``rng``, only for the augmentations that are on, so a
+        rotation-only run draws exactly what it drew before flips and scales existed.
+        """
+        rotation = rng.uniform(0.0, 2 * np.pi, count) if self.rotation else None
+        flip = rng.random(count) < 0.5 if self.flip else None
+        scale = rng.uniform(1.0 - self.scale, 1.0 + self.scale, count) if self.scale else None
+        return rotation, flip, scale
 
 
 def batch_indices(

@@ -92,7 +92,12 @@ def add_parser(subparsers: Any) -> None:
     evaluate.add_argument("--json", action="store_true", help="print JSON instead of text")
     evaluate.set_defaults(func=_evaluate)
 
-    table = commands.add_parser("table", help="train + evaluate the paper's table (long)")
+    table = commands.add_parser(
+        "table",
+        help="train + evaluate the paper's table over training seeds (long; resumable)",
+        description="Train and evaluate every (row, split, training seed) without a finished "
+        "card under --models-dir, then render the table. Interrupted runs resume.",
+    )
     table.add_argument("--rows", nargs="+", default=None, help="row keys (default: all)")
     table.add_argument(
         "--splits",
@@ -102,15 +107,26 @@ def add_parser(subparsers: Any) -> None:
         help="held-out splits to run",
     )
     table.add_argument("--epochs", type=int, default=250, help="training epochs per model")
-    table.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
+    table.add_argument(
+        "--seeds", type=int, nargs="+", default=None, help="only these training seeds"
+    )
+    table.add_argument(
+        "--jobs", type=int, default=1, help="runs at a time (one core and one thread each)"
+    )
+    table.add_argument(
+        "--backend", default="local", choices=("local", "ray"), help="where the runs execute"
+    )
+    table.add_argument("--address", default=None, help="Ray cluster address (--backend ray)")
     table.add_argument(
         "--models-dir",
         default="models",
-        help="one run folder per row and split; finished runs are reused",
+        help="one run folder per row, split and seed; finished runs are reused",
     )
     table.add_argument("--out", default="docs/results/forecast_table.md", help="markdown table")
     table.add_argument("--retrain", action="store_true", help="train again even finished runs")
     table.add_argument("--render-only", action="store_true", help="only rebuild the table")
+    table.add_argument("--list", action="store_true", help="print the runs still to do, then stop")
+    table.add_argument("--no-progress", action="store_true", help="no progress bars")
     table.add_argument("--json", action="store_true", help="print JSON instead of the table")
     table.set_defaults(func=_table)
 
@@ -232,15 +248,31 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _table(args: argparse.Namespace) -> int:
-    from crowdnav_geo.forecast.table import ROWS, render_table, row_by_key, run_table
+    from crowdnav_geo.errors import ConfigError
+    from crowdnav_geo.forecast.table import (
+        ROWS,
+        pending_trials,
+        render_table,
+        row_by_key,
+        run_table,
+        table_trials,
+    )
 
+    if args.jobs < 1:
+        raise ConfigError(f"--jobs must be >= 1, got {args.jobs}")
     try:
         rows = ROWS if args.rows is None else tuple(row_by_key(k) for k in args.rows)
     except KeyError as error:  # unknown row key: bad input, not a bug
         raise ConfigError(f"--rows: {error.args[0]}") from error
 
+    if args.list:
+        trials = table_trials(args.models_dir, rows, args.splits, args.epochs, args.seeds)
+        for trial in pending_trials(trials, args.retrain, dry_run=True):
+            print(trial.key)
+        return 0
+
     def rerender(*_: Any) -> None:
-        render_table(args.models_dir, args.out)
+        render_table(args.models_dir, args.out, epochs=args.epochs)
 
     if not args.render_only:
         run_table(
@@ -250,10 +282,14 @@ def _table(args: argparse.Namespace) -> int:
             epochs=args.epochs,
             retrain=args.retrain,
             on_done=rerender,
-            num_threads=args.threads,
+            jobs=args.jobs,
+            backend=args.backend,
+            address=args.address,
+            seeds=args.seeds,
             command=_command(),
+            progress=not args.no_progress,
         )
-    results = render_table(args.models_dir, args.out)
+    results = render_table(args.models_dir, args.out, epochs=args.epochs)
     _print(results, args.json, Path(args.out).read_text())
     return 0
 

@@ -130,9 +130,18 @@ def gaussian_nll(forecasts: PedestrianForecasts) -> float:
     return float((sums[present] / counts[present]).mean())
 
 
+def mean_forecast(forecasts: PedestrianForecasts) -> np.ndarray:
+    """[M, 12, 2] mean-forecast positions [m], for every forecaster alike.
+
+    The last observed position plus the cumulative sum of the predicted per-step means (float64).
+    """
+    steps = forecasts.step_mean.astype(np.float64)
+    return forecasts.last.astype(np.float64)[:, None, :] + np.cumsum(steps, axis=1)
+
+
 def mean_errors(forecasts: PedestrianForecasts) -> tuple[float, float]:
-    """(ADE, FDE) [m] of the mean forecast."""
-    errors = np.sqrt(((forecasts.mean - forecasts.truth) ** 2).sum(-1))
+    """(ADE, FDE) [m] of the mean forecast (:func:`mean_forecast`), per pedestrian-window."""
+    errors = np.sqrt(((mean_forecast(forecasts) - forecasts.truth) ** 2).sum(-1))
     return float(errors.mean()), float(errors[:, -1].mean())
 
 

@@ -250,6 +250,8 @@ class ExpKernel(Kernel):
 
 #: Decimals the positions and displacements are rounded to before building graphs (0.1 mm).
 GRAPH_DECIMALS = 4
+#: How graphs are computed, recorded in training cards (older cards lack it: float32 graphs).
+GRAPH_NUMERICS = "float64, positions and displacements rounded to 4 decimals"
 
 
 def step_displacements(positions: Tensor) -> Tensor:
@@ -293,7 +295,11 @@ def pairwise_distances(points: Tensor) -> Tensor:
 
 
 def kernel_matrix(
-    positions: Tensor, mask: Tensor, config: GraphConfig, dtype: torch.dtype = torch.float64
+    positions: Tensor,
+    mask: Tensor,
+    config: GraphConfig,
+    dtype: torch.dtype = torch.float64,
+    scale: Tensor | None = None,
 ) -> Tensor:
     """Weighted adjacency K before normalisation, built on :func:`exact_geometry`.
 
@@ -302,11 +308,16 @@ def kernel_matrix(
         mask: bool [B, P] real (not padded) pedestrians.
         config: Graph, kernel and thresholds.
         dtype: Compute and result dtype.
+        scale: Optional [B] factors multiplying each window's exact geometry (the scale
+            augmentation); applied after rounding, so equal displacements stay equal.
 
     Returns:
         [B, T, P, P] edge weights in ``dtype``; zero diagonal, zero rows/columns for padding.
     """
     exact_positions, steps = exact_geometry(positions, dtype)
+    if scale is not None:
+        factor = scale.to(dtype)[:, None, None, None]
+        exact_positions, steps = exact_positions * factor, steps * factor
     scene = SceneGeometry(exact_positions, steps, config)
     on_steps = config.kernel_on == "displacements"
     weights = kernel_class(config.kernel)().weight(
@@ -338,7 +349,11 @@ def normalise(kernel: Tensor, mask: Tensor) -> Tensor:
 
 
 def build_graphs(
-    positions: Tensor, mask: Tensor, config: GraphConfig, dtype: torch.dtype = torch.float64
+    positions: Tensor,
+    mask: Tensor,
+    config: GraphConfig,
+    dtype: torch.dtype = torch.float64,
+    scale: Tensor | None = None,
 ) -> Tensor:
     """Normalised adjacency of every observed step.
 
@@ -348,8 +363,10 @@ def build_graphs(
         config: Which graph.
         dtype: Compute dtype (float64: the reference's arithmetic; float32 only to test that
             no result depends on it).
+        scale: Optional [B] geometry factors (see :func:`kernel_matrix`).
 
     Returns:
         [B, T, P, P] normalised adjacency A_t, in ``positions``' dtype.
     """
-    return normalise(kernel_matrix(positions, mask, config, dtype), mask).to(positions.dtype)
+    kernel = kernel_matrix(positions, mask, config, dtype, scale)
+    return normalise(kernel, mask).to(positions.dtype)

@@ -1,9 +1,12 @@
-"""The paper's Table 1 reproduced: every row trained and evaluated on the 5 leave-one-out splits.
+"""The paper's Table 1 reproduced: every row trained over seeds on the 5 leave-one-out splits.
 
-Each (row, split) run lives in ``models/<split>-<graph>-<kernel>[-positions]/`` (weights + card);
-baseline rows have a card only. :func:`run_table` trains what is missing (resuming interrupted
-runs), and :func:`render_table` builds the markdown and JSON from whatever cards exist, beside the
-paper's numbers and the reference measured on our hardware (``shared/spec/PAPER.md``).
+Each (row, split, training seed) run lives in ``models/<split>-<row key>-seed<k>/`` (weights +
+card); a deterministic baseline row has one card in ``models/<split>-<row key>/``. A run is a
+:class:`~crowdnav_geo.scaleout.Trial` of :func:`run_trial`, so :func:`run_table` runs the missing
+ones on local processes or a Ray cluster and resumes interrupted runs. :func:`render_table` builds
+the markdown and JSON from whatever current cards exist, beside the paper's numbers and the
+reference measured on our hardware. Cards of runs built before the exact graphs (no
+``graph_numerics`` entry) are stale and never shown.
 """
 
 from __future__ import annotations
@@ -13,12 +16,13 @@ import os
 import shlex
 import sys
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from crowdnav_geo.errors import ConfigError
 from crowdnav_geo.forecast.cards import CARD_FILE, library_versions, training_card, write_card
-from crowdnav_geo.forecast.graphs import GraphConfig
+from crowdnav_geo.forecast.graphs import GRAPH_NUMERICS, GraphConfig
 from crowdnav_geo.io import atomic_write_json, atomic_write_text
 
 SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
@@ -36,7 +40,11 @@ class TableRow:
         kernel_on: ``displacements`` or ``positions``.
         forecaster: Registry name of a baseline (when ``graph`` is None).
         paper: The paper's (ADE, FDE) per split, if the paper has this row.
-        rotation_augment: Train with random rotations (our extra rows).
+        train_overrides: :class:`~crowdnav_geo.forecast.train.TrainConfig` overrides (nested
+            dicts for sub-configs), e.g. ``{"rotation_augment": True}`` or the loop variant's
+            ``{"network": {"residual_cv": True}, "mean_ade_weight": 1.0}``.
+        tag: Suffix of :attr:`key` naming the overrides (required when there are overrides).
+        seeds: Training seeds 0 .. seeds-1 (ignored by deterministic baselines).
     """
 
     name: str
@@ -45,18 +53,53 @@ class TableRow:
     kernel_on: str = "displacements"
     forecaster: str | None = None
     paper: dict[str, Pair] | None = None
-    rotation_augment: bool = False
+    train_overrides: dict[str, Any] = field(default_factory=dict)
+    tag: str = ""
+    seeds: int = 3
+
+    def __post_init__(self) -> None:
+        if self.graph is None and self.forecaster is None:
+            raise ConfigError(f"table row {self.name!r}: needs a graph or a baseline forecaster")
+        if self.train_overrides and not self.tag:
+            raise ConfigError(f"table row {self.name!r}: train_overrides need a tag")
+        if self.seeds < 1:
+            raise ConfigError(f"table row {self.name!r}: seeds must be >= 1, got {self.seeds}")
+
+    @property
+    def trained(self) -> bool:
+        """Whether the row trains a network (else a deterministic baseline, one run)."""
+        return self.graph is not None
 
     @property
     def key(self) -> str:
-        """Folder stem: ``<graph>-<kernel>[-positions][-rot]`` or the baseline name."""
+        """Folder stem: ``<graph>-<kernel>[-positions][-<tag>]`` or the baseline name."""
         if self.graph is None:
             assert self.forecaster is not None
             return self.forecaster
         key = f"{self.graph}-{self.kernel}"
         if self.kernel_on != "displacements":
             key += f"-{self.kernel_on}"
-        return key + ("-rot" if self.rotation_augment else "")
+        return key + (f"-{self.tag}" if self.tag else "")
+
+    @property
+    def seed_list(self) -> tuple[int | None, ...]:
+        """The training seeds of the row; ``(None,)`` for a baseline."""
+        return tuple(range(self.seeds)) if self.trained else (None,)
+
+    def train_config(self, split: str, seed: int, epochs: int = 250) -> Any:
+        """The :class:`~crowdnav_geo.forecast.train.TrainConfig` of one run."""
+        from crowdnav_geo.config import apply_overrides
+        from crowdnav_geo.forecast.train import TrainConfig
+
+        assert self.graph is not None
+        base = TrainConfig(
+            scene=split,
+            epochs=epochs,
+            seed=seed,
+            num_threads=1,
+            graph=GraphConfig(graph=self.graph, kernel=self.kernel, kernel_on=self.kernel_on),  # type: ignore[arg-type]
+        )
+        return apply_overrides(base, self.train_overrides, where=f"table row {self.key}")
 
 
 def _paper(*pairs: Pair) -> dict[str, Pair]:
@@ -85,13 +128,23 @@ PAPER_STATED_AVERAGE: dict[str, Pair] = {
     "view_approach-exp": (0.47, 0.81),
 }
 
+#: Scale augmentation of our rows: every window scaled by a factor uniform in [0.8, 1.2].
+SCALE_HALF_WIDTH = 0.2
+
 ROWS: tuple[TableRow, ...] = (
-    TableRow("Social-STGCNN (complete, K1)", "complete", "inverse", paper=PAPER_SOCIAL_STGCNN),
+    TableRow(
+        "Social-STGCNN (complete, K1)",
+        "complete",
+        "inverse",
+        paper=PAPER_SOCIAL_STGCNN,
+        seeds=5,
+    ),
     TableRow(
         "G1 view, K1",
         "view",
         "inverse",
         paper=_paper((0.64, 1.09), (0.41, 0.63), (0.45, 0.85), (0.35, 0.59), (0.30, 0.50)),
+        seeds=5,  # the paper's best row
     ),
     TableRow(
         "G2 view+thresh, K1",
@@ -158,7 +211,44 @@ ROWS: tuple[TableRow, ...] = (
     TableRow("Linear (least squares)", forecaster="linear"),
     TableRow("Ours: fov, K1", "fov", "inverse"),
     TableRow(
-        "Ours: complete, K1, rotation augmentation", "complete", "inverse", rotation_augment=True
+        "Ours: complete, K1, rotation augmentation",
+        "complete",
+        "inverse",
+        train_overrides={"rotation_augment": True},
+        tag="rot",
+    ),
+    TableRow(
+        "Ours: complete, K1, flip augmentation",
+        "complete",
+        "inverse",
+        train_overrides={"flip_augment": True},
+        tag="flip",
+    ),
+    TableRow(
+        "Ours: complete, K1, scale augmentation (x0.8-1.2)",
+        "complete",
+        "inverse",
+        train_overrides={"scale_augment": SCALE_HALF_WIDTH},
+        tag="scale",
+    ),
+    TableRow(
+        "Ours: complete, K1, rotation + flip + scale",
+        "complete",
+        "inverse",
+        train_overrides={
+            "rotation_augment": True,
+            "flip_augment": True,
+            "scale_augment": SCALE_HALF_WIDTH,
+        },
+        tag="rfs",
+        seeds=5,
+    ),
+    TableRow(
+        "Ours: loop variant (residual from CV, NLL + 1.0 x mean ADE), complete, K1",
+        "complete",
+        "inverse",
+        train_overrides={"network": {"residual_cv": True}, "mean_ade_weight": 1.0},
+        tag="loop1",
     ),
 )
 
@@ -171,9 +261,12 @@ def row_by_key(key: str) -> TableRow:
     raise KeyError(f"unknown table row {key!r}; valid: {', '.join(r.key for r in ROWS)}")
 
 
-def run_dir(models_dir: str | os.PathLike[str], split: str, row: TableRow) -> Path:
-    """``models/<split>-<row key>``."""
-    return Path(models_dir) / f"{split}-{row.key}"
+def run_dir(
+    models_dir: str | os.PathLike[str], split: str, row: TableRow, seed: int | None = None
+) -> Path:
+    """``models/<split>-<row key>-seed<k>``, or ``models/<split>-<row key>`` for a baseline."""
+    suffix = "" if seed is None or not row.trained else f"-seed{seed}"
+    return Path(models_dir) / f"{split}-{row.key}{suffix}"
 
 
 def read_card(folder: Path) -> dict[str, Any] | None:
@@ -184,40 +277,66 @@ def read_card(folder: Path) -> dict[str, Any] | None:
     return dict(json.loads(path.read_text()))
 
 
-def run_row(
-    row: TableRow,
+def is_current(card: dict[str, Any] | None, row: TableRow, epochs: int = 250) -> bool:
+    """Whether ``card`` is a finished run of ``row`` with today's graphs and ``epochs`` epochs."""
+    if card is None:
+        return False
+    if not row.trained:
+        return True
+    return card.get("graph_numerics") == GRAPH_NUMERICS and card.get("epochs_run") == epochs
+
+
+def run_trial(
+    row: str,
     split: str,
-    models_dir: str | os.PathLike[str],
+    output_dir: str,
+    seed: int | None = None,
     epochs: int = 250,
-    seed: int = 0,
-    num_threads: int = 1,
-    root: str | os.PathLike[str] | None = None,
-    progress: bool = True,
+    root: str | None = None,
+    progress: bool = False,
     command: str | None = None,
 ) -> dict[str, Any]:
-    """Train (if a GNN row) and evaluate one row on one split; write its card.
+    """Train (a GNN row) and evaluate one row on one split with one seed; write its card.
+
+    The function of the table's trials: resumes from ``output_dir/last.pt`` and writes
+    ``weights.pt`` and ``card.json`` (last) into ``output_dir``.
+
+    Args:
+        row: The row's :attr:`TableRow.key`.
+        split: Held-out scene.
+        output_dir: The run's folder.
+        seed: Training seed (None for a baseline).
+        epochs: Training epochs.
+        root: ETH/UCY folder (default: ``$CROWDGEO_DATA``).
+        progress: Show a tqdm bar.
+        command: The command recorded in the card.
 
     Returns:
         The card (with ``metrics.test`` from :func:`~crowdnav_geo.forecast.evaluate.evaluate`).
     """
+    import torch
+
     from crowdnav_geo.forecast.base import make_forecaster
     from crowdnav_geo.forecast.datasets import split_windows
     from crowdnav_geo.forecast.evaluate import evaluate
     from crowdnav_geo.forecast.gnn_forecaster import GNNForecaster
-    from crowdnav_geo.forecast.train import STATE_FILE, TrainConfig, train
+    from crowdnav_geo.forecast.train import STATE_FILE, train
 
-    folder = run_dir(models_dir, split, row)
+    torch.set_num_threads(1)
+    table_row = row_by_key(row)
+    folder = Path(output_dir)
     command = command or shlex.join(["crowdgeo", *sys.argv[1:]])
     test = split_windows(split, "test", root)
-    if row.graph is None:
-        assert row.forecaster is not None
-        metrics = evaluate(make_forecaster(row.forecaster), test)
+    if not table_row.trained:
+        assert table_row.forecaster is not None
+        metrics = evaluate(make_forecaster(table_row.forecaster), test)
         card = {
             "schema": 1,
             "kind": "baseline",
-            "forecaster": row.forecaster,
+            "forecaster": table_row.forecaster,
             "split": split,
-            "row": row.name,
+            "row": table_row.name,
+            "row_key": table_row.key,
             "command": command,
             "seed": None,
             "config": {},
@@ -226,14 +345,9 @@ def run_row(
         }
         write_card(folder, card)
         return card
-    config = TrainConfig(
-        scene=split,
-        epochs=epochs,
-        seed=seed,
-        num_threads=num_threads,
-        rotation_augment=row.rotation_augment,
-        graph=GraphConfig(graph=row.graph, kernel=row.kernel, kernel_on=row.kernel_on),  # type: ignore[arg-type]
-    )
+    if seed is None:
+        raise ConfigError(f"table row {row!r} trains a network: give a training seed")
+    config = table_row.train_config(split, seed, epochs)
     train_windows = split_windows(split, "train", root)
     val_windows = split_windows(split, "val", root)
     result = train(config, train_windows, val_windows, out_dir=folder, progress=progress)
@@ -246,10 +360,94 @@ def run_row(
         command,
         {"test": metrics},
     )
-    card.update({"split": split, "row": row.name})
-    write_card(folder, card)
+    card.update(
+        {"split": split, "row": table_row.name, "row_key": table_row.key},
+        graph_numerics=GRAPH_NUMERICS,
+    )
     (folder / STATE_FILE).unlink(missing_ok=True)  # finished: keep only weights + card in git
+    write_card(folder, card)
     return card
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """One run of the table as a trial: ``func(**kwargs, output_dir=output_dir)``.
+
+    The same fields as :class:`crowdnav_geo.scaleout.Trial`.
+    """
+
+    key: str
+    func: str
+    kwargs: dict[str, Any]
+    output_dir: str
+
+
+TRIAL_FUNC = "crowdnav_geo.forecast.table:run_trial"
+
+
+def table_trials(
+    models_dir: str | os.PathLike[str],
+    rows: Sequence[TableRow] = ROWS,
+    splits: Sequence[str] = SPLITS,
+    epochs: int = 250,
+    seeds: Sequence[int] | None = None,
+    root: str | os.PathLike[str] | None = None,
+    command: str | None = None,
+) -> list[TrialSpec]:
+    """Every (row, split, seed) run of the table, seed-major (all splits of seed 0 first).
+
+    Args:
+        models_dir: Parent of the run folders.
+        rows: Which rows.
+        splits: Which splits.
+        epochs: Training epochs.
+        seeds: Restrict to these training seeds (default: each row's own 0 .. seeds-1).
+        root: ETH/UCY folder.
+        command: The command recorded in the cards.
+    """
+    trials = []
+    most = max((r.seeds for r in rows), default=1)
+    for seed_index in range(most):
+        for row in rows:
+            for split in splits:
+                seed = row.seed_list[seed_index] if seed_index < len(row.seed_list) else -1
+                if seed == -1 or (seeds is not None and seed is not None and seed not in seeds):
+                    continue
+                kwargs: dict[str, Any] = {"row": row.key, "split": split, "seed": seed}
+                kwargs.update({"epochs": epochs, "command": command})
+                if root is not None:
+                    kwargs["root"] = str(root)
+                suffix = "" if seed is None else f"/seed{seed}"
+                trials.append(
+                    TrialSpec(
+                        f"{split}/{row.key}{suffix}",
+                        TRIAL_FUNC,
+                        kwargs,
+                        str(run_dir(models_dir, split, row, seed)),
+                    )
+                )
+    return trials
+
+
+def pending_trials(
+    trials: Sequence[TrialSpec], retrain: bool = False, dry_run: bool = False
+) -> list[TrialSpec]:
+    """The trials without a current card (all of them with ``retrain``).
+
+    A stale card (another epoch count, or graphs from before the exact-graph fix) is removed so
+    that the run is made again (unless ``dry_run``); resumable state (``last.pt``) is kept.
+    """
+    todo = []
+    for trial in trials:
+        folder = Path(trial.output_dir)
+        row = row_by_key(trial.kwargs["row"])
+        card = read_card(folder)
+        if not retrain and is_current(card, row, trial.kwargs["epochs"]):
+            continue
+        if card is not None and not dry_run:
+            (folder / CARD_FILE).unlink()
+        todo.append(trial)
+    return todo
 
 
 def run_table(
@@ -258,23 +456,94 @@ def run_table(
     splits: Sequence[str] = SPLITS,
     epochs: int = 250,
     retrain: bool = False,
-    on_done: Callable[[TableRow, str, dict[str, Any]], None] | None = None,
-    **kwargs: Any,
-) -> None:
-    """Run every (row, split) that has no finished card with ``epochs`` (or all, ``retrain``)."""
-    for row in rows:
-        for split in splits:
-            card = read_card(run_dir(models_dir, split, row))
-            done = card is not None and (row.graph is None or card.get("epochs_run") == epochs)
-            if done and not retrain:
-                continue
-            card = run_row(row, split, models_dir, epochs=epochs, **kwargs)
+    on_done: Callable[[TrialSpec, dict[str, Any] | None], None] | None = None,
+    jobs: int = 1,
+    backend: str = "local",
+    address: str | None = None,
+    seeds: Sequence[int] | None = None,
+    root: str | os.PathLike[str] | None = None,
+    command: str | None = None,
+    progress: bool = True,
+) -> list[TrialSpec]:
+    """Run every (row, split, seed) without a current card; resumable after any interruption.
+
+    With ``crowdnav_geo.scaleout`` installed the trials go through its ``run_trials`` (local
+    processes, ``jobs`` at a time, or Ray); without it, one after the other in this process.
+
+    Returns:
+        The trials that were run.
+    """
+    trials = pending_trials(
+        table_trials(models_dir, rows, splits, epochs, seeds, root, command), retrain
+    )
+    try:
+        from crowdnav_geo.scaleout import Trial, run_trials
+    except ImportError:
+        for spec in trials:
+            card = run_trial(**spec.kwargs, output_dir=spec.output_dir, progress=progress)
             if on_done is not None:
-                on_done(row, split, card)
+                on_done(spec, card)
+        return trials
+    by_key = {t.key: t for t in trials}
+
+    def done(outcome: Any) -> None:
+        if on_done is not None:
+            on_done(by_key[outcome.key], outcome.result if outcome.status == "done" else None)
+
+    run_trials(
+        [Trial(t.key, t.func, t.kwargs, t.output_dir) for t in trials],
+        backend=backend,  # type: ignore[arg-type]
+        address=address,
+        jobs=jobs,
+        progress=progress,
+        on_done=done,
+    )
+    return trials
 
 
-def _cell(pair: Pair | None) -> str:
-    return "-" if pair is None else f"{pair[0]:.2f}/{pair[1]:.2f}"
+METRICS = ("ade", "fde", "ade_mean_forecast", "fde_mean_forecast")
+NOT_RUN = "not run"
+
+
+def _seed_numbers(card: dict[str, Any]) -> dict[str, Any]:
+    test = card["metrics"]["test"]
+    return {
+        "ade": test["ade"]["mean"],
+        "fde": test["fde"]["mean"],
+        "ade_sampling_std": test["ade"]["std"],
+        "fde_sampling_std": test["fde"]["std"],
+        "ade_mean_forecast": test["ade_mean_forecast"],
+        "fde_mean_forecast": test["fde_mean_forecast"],
+        "nll": test["nll"],
+        "best_val_loss": card.get("best_val_loss"),
+        "best_epoch": card.get("best_epoch"),
+        "epochs": card.get("epochs_run"),
+        "train_seconds": card.get("train_seconds"),
+    }
+
+
+def _spread(values: Sequence[float]) -> dict[str, float | None]:
+    mean = sum(values) / len(values)
+    if len(values) < 2:
+        return {"mean": mean, "std": None}
+    var = sum((v - mean) ** 2 for v in values) / (len(values) - 1)
+    return {"mean": mean, "std": var**0.5}
+
+
+def split_summary(seeds: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """Mean and sample std over training seeds, and the validation-selected seed's numbers.
+
+    Args:
+        seeds: seed label -> :func:`_seed_numbers` of that run.
+    """
+    summary: dict[str, Any] = {"runs": len(seeds), "seeds": seeds}
+    for metric in METRICS:
+        summary[metric] = _spread([v[metric] for v in seeds.values()])
+    with_val = {k: v for k, v in seeds.items() if v["best_val_loss"] is not None}
+    if with_val:
+        chosen = min(with_val, key=lambda k: with_val[k]["best_val_loss"])
+        summary["val_selected"] = {"seed": chosen, **{m: seeds[chosen][m] for m in METRICS}}
+    return summary
 
 
 def _average(values: dict[str, Pair]) -> Pair | None:
@@ -286,85 +555,176 @@ def _average(values: dict[str, Pair]) -> Pair | None:
     )
 
 
-def collect_results(models_dir: str | os.PathLike[str]) -> dict[str, Any]:
-    """All measured rows from the cards under ``models_dir``."""
-    rows = []
-    for row in ROWS:
-        measured: dict[str, Pair] = {}
-        details: dict[str, Any] = {}
+def _split_average(per_split: dict[str, Any], outer: str, inner: str) -> float | None:
+    """Mean over the 5 splits of ``per_split[split][outer][inner]``; None if one is missing."""
+    values = [per_split.get(s, {}).get(outer, {}).get(inner) for s in SPLITS]
+    if any(v is None for v in values):
+        return None
+    return sum(values) / len(SPLITS)
+
+
+def collect_results(
+    models_dir: str | os.PathLike[str], rows: Sequence[TableRow] = ROWS, epochs: int = 250
+) -> dict[str, Any]:
+    """Every row's current runs from the cards under ``models_dir``, per split and seed."""
+    out_rows = []
+    for row in rows:
+        per_split: dict[str, Any] = {}
         for split in SPLITS:
-            card = read_card(run_dir(models_dir, split, row))
-            if card is None:
-                continue
-            test = card["metrics"]["test"]
-            measured[split] = (test["ade"]["mean"], test["fde"]["mean"])
-            details[split] = {
-                "ade": test["ade"],
-                "fde": test["fde"],
-                "ade_mean_forecast": test["ade_mean_forecast"],
-                "fde_mean_forecast": test["fde_mean_forecast"],
-                "nll": test["nll"],
-                "epochs": card.get("epochs_run"),
-                "train_seconds": card.get("train_seconds"),
-            }
-        rows.append(
+            seeds: dict[str, dict[str, Any]] = {}
+            for seed in row.seed_list:
+                card = read_card(run_dir(models_dir, split, row, seed))
+                if is_current(card, row, epochs):
+                    assert card is not None
+                    seeds["deterministic" if seed is None else str(seed)] = _seed_numbers(card)
+            if seeds:
+                per_split[split] = split_summary(seeds)
+        averages: dict[str, float | None] = {}
+        for metric in METRICS:
+            averages[metric] = _split_average(per_split, metric, "mean")
+            averages[f"val_selected_{metric}"] = _split_average(per_split, "val_selected", metric)
+        out_rows.append(
             {
                 "row": row.name,
                 "key": row.key,
-                "measured": measured,
-                "measured_average": _average(measured),
+                "trained": row.trained,
+                "seeds_planned": len(row.seed_list) if row.trained else 0,
+                "train_overrides": row.train_overrides,
+                "per_split": per_split,
+                "average": averages,
                 "paper": row.paper,
                 "paper_average": PAPER_STATED_AVERAGE.get(row.key)
                 or (_average(row.paper) if row.paper else None),
-                "details": details,
             }
         )
     return {
         "splits": list(SPLITS),
-        "rows": rows,
+        "epochs": epochs,
+        "graph_numerics": GRAPH_NUMERICS,
+        "rows": out_rows,
         "reference_measured": REFERENCE_MEASURED,
         "reference_measured_average": _average(REFERENCE_MEASURED),
-        "metric": "best-of-20 ADE/FDE [m], mean over sampling seeds 0, 1, 2",
+        "metric": (
+            "best-of-20 ADE/FDE [m] (each run: mean over sampling seeds 0, 1, 2) and the mean "
+            "forecast's ADE/FDE [m]; per split: mean and sample std over training seeds"
+        ),
     }
 
 
+def _cell(pair: Pair | None) -> str:
+    return "-" if pair is None else f"{pair[0]:.2f}/{pair[1]:.2f}"
+
+
+def _pm(spread: dict[str, float | None]) -> str:
+    std = spread["std"]
+    return f"{spread['mean']:.2f}" + ("" if std is None else f"±{std:.2f}")
+
+
+def _spread_cell(summary: dict[str, Any] | None, ade: str, fde: str) -> str:
+    if summary is None:
+        return NOT_RUN
+    return f"{_pm(summary[ade])} / {_pm(summary[fde])}"
+
+
+def _avg_cell(average: dict[str, float | None], ade: str, fde: str) -> str:
+    a, f = average[ade], average[fde]
+    if a is None or f is None:
+        return "-"
+    return f"{a:.2f}/{f:.2f}"
+
+
+def _runs_text(row: dict[str, Any]) -> str:
+    if not row["trained"]:
+        return "deterministic"
+    counts = [row["per_split"].get(s, {}).get("runs", 0) for s in SPLITS]
+    return f"{'/'.join(str(c) for c in counts)} of {row['seeds_planned']}"
+
+
 def render_markdown(results: dict[str, Any]) -> str:
-    """The markdown table of :func:`collect_results`."""
-    header = "| method | " + " | ".join(s.upper() for s in SPLITS) + " | AVG | epochs |"
+    """The markdown tables of :func:`collect_results`."""
+    splits = " | ".join(s.upper() for s in SPLITS)
     lines = [
-        "# Forecaster table (ETH/UCY leave-one-out, best-of-20 ADE/FDE in m)",
+        "# Forecaster table (ETH/UCY leave-one-out, ADE/FDE in m)",
         "",
-        "Measured rows: mean over sampling seeds 0, 1, 2; `-` = not run yet. Paper rows are the",
-        "paper's Table 1; the reference row is Social-STGCNN's shipped checkpoints measured on a",
-        "2-core CPU (shared/spec/PAPER.md). Kernels are computed on displacements (the reference",
-        "code's behaviour) unless the row says positions. Regenerate: `crowdgeo forecast table`.",
+        "Every trained row runs over several training seeds (0, 1, ...; 250 epochs each) on the",
+        "5 leave-one-out splits. A cell is the mean ± sample std over the training seeds run so",
+        "far; each run's best-of-20 is itself the mean over sampling seeds 0, 1, 2.",
+        f"`{NOT_RUN}` = no run with the exact graphs yet (runs made before the graphs were",
+        "computed exactly are not shown). The runs column gives the seeds run per split",
+        "(ETH/HOTEL/UNIV/ZARA1/ZARA2) of those planned. Paper rows are the paper's Table 1;",
+        "the reference row is Social-STGCNN's shipped checkpoints measured on a 2-core CPU.",
+        "Kernels are computed on displacements (the reference code's behaviour) unless the row",
+        f"says positions. Graphs: {results['graph_numerics']}.",
+        "Regenerate: `crowdgeo forecast table` (see the README for the full recompute).",
         "",
-        header,
+        "## Best-of-20, mean ± std over training seeds",
+        "",
+        f"| method | {splits} | AVG | runs |",
         "|" + "---|" * (len(SPLITS) + 3),
         "| Social-STGCNN, reference checkpoints measured | "
         + " | ".join(_cell(REFERENCE_MEASURED[s]) for s in SPLITS)
         + f" | {_cell(_average(REFERENCE_MEASURED))} | - |",
     ]
     for row in results["rows"]:
-        measured = row["measured"]
-        epochs = sorted({d["epochs"] for d in row["details"].values() if d["epochs"]})
-        cells = " | ".join(_cell(measured.get(s)) for s in SPLITS)
-        avg = _cell(row["measured_average"])
-        epochs_text = ",".join(str(e) for e in epochs) or "-"
-        lines.append(f"| {row['row']} (ours) | {cells} | {avg} | {epochs_text} |")
+        cells = " | ".join(_spread_cell(row["per_split"].get(s), "ade", "fde") for s in SPLITS)
+        avg = _avg_cell(row["average"], "ade", "fde")
+        lines.append(f"| {row['row']} (ours) | {cells} | {avg} | {_runs_text(row)} |")
         if row["paper"]:
             paper_cells = " | ".join(_cell(row["paper"][s]) for s in SPLITS)
             lines.append(
-                f"| {row['row']} (paper) | {paper_cells} | {_cell(row['paper_average'])} | 250 |"
+                f"| {row['row']} (paper) | {paper_cells} | {_cell(row['paper_average'])} | - |"
             )
+    lines += [
+        "",
+        "## Best-of-20 of the validation-selected seed",
+        "",
+        "Per split, the training seed with the lowest validation loss (never the test set);",
+        "its seed in brackets. A separate column from the mean over seeds, not mixed with it.",
+        "",
+        f"| method | {splits} | AVG |",
+        "|" + "---|" * (len(SPLITS) + 2),
+    ]
+    for row in results["rows"]:
+        if not row["trained"]:
+            continue
+        chosen_cells = []
+        for split in SPLITS:
+            chosen = row["per_split"].get(split, {}).get("val_selected")
+            chosen_cells.append(
+                NOT_RUN
+                if chosen is None
+                else f"{chosen['ade']:.2f}/{chosen['fde']:.2f} [{chosen['seed']}]"
+            )
+        avg = _avg_cell(row["average"], "val_selected_ade", "val_selected_fde")
+        lines.append(f"| {row['row']} | {' | '.join(chosen_cells)} | {avg} |")
+    lines += [
+        "",
+        "## Mean forecast (what a planner sees), mean ± std over training seeds",
+        "",
+        "The forecast's mean: the cumulative sum of the predicted per-step means from the last",
+        "observed position; deterministic rows forecast only a mean.",
+        "",
+        f"| method | {splits} | AVG | runs |",
+        "|" + "---|" * (len(SPLITS) + 3),
+    ]
+    for row in results["rows"]:
+        cells = " | ".join(
+            _spread_cell(row["per_split"].get(s), "ade_mean_forecast", "fde_mean_forecast")
+            for s in SPLITS
+        )
+        avg = _avg_cell(row["average"], "ade_mean_forecast", "fde_mean_forecast")
+        lines.append(f"| {row['row']} | {cells} | {avg} | {_runs_text(row)} |")
     return "\n".join(lines) + "\n"
 
 
 def render_table(
-    models_dir: str | os.PathLike[str], out_md: str | os.PathLike[str]
+    models_dir: str | os.PathLike[str],
+    out_md: str | os.PathLike[str],
+    rows: Sequence[TableRow] = ROWS,
+    epochs: int = 250,
 ) -> dict[str, Any]:
     """Write ``out_md`` and the JSON beside it (same stem); return the results."""
-    results = collect_results(models_dir)
+    results = collect_results(models_dir, rows, epochs)
     atomic_write_text(out_md, render_markdown(results))
     atomic_write_json(Path(out_md).with_suffix(".json"), results)
     return results

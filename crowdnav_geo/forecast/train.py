@@ -23,7 +23,13 @@ import torch
 from crowdnav_geo.config import config_to_dict
 from crowdnav_geo.data import WindowSet
 from crowdnav_geo.errors import CheckpointError, ConfigError
-from crowdnav_geo.forecast.batches import Batching, WindowTensors, batch_indices, make_batch
+from crowdnav_geo.forecast.batches import (
+    Augmentation,
+    Batching,
+    WindowTensors,
+    batch_indices,
+    make_batch,
+)
 from crowdnav_geo.forecast.checkpoint import write_weights
 from crowdnav_geo.forecast.graphs import GraphConfig
 from crowdnav_geo.forecast.loss import window_objective
@@ -52,6 +58,9 @@ class TrainConfig:
         batching: ``bucket`` (windows sorted by pedestrian count into batches, less padding) or
             ``random`` (the reference's uniform shuffle).
         rotation_augment: Rotate every training window by a random angle (ours, not the paper's).
+        flip_augment: Mirror half of the training windows, y -> -y (ours).
+        scale_augment: Scale every training window by a factor uniform in
+            [1 - scale_augment, 1 + scale_augment]; 0 is off (ours).
         mean_ade_weight: Weight of the mean-forecast ADE term added to the NLL [nats per m]
             (ours; 0 is the paper's loss). Validation uses the same objective.
         num_threads: ``torch.set_num_threads`` during training.
@@ -70,6 +79,8 @@ class TrainConfig:
     seed: int = 0
     batching: Literal["bucket", "random"] = "bucket"
     rotation_augment: bool = False
+    flip_augment: bool = False
+    scale_augment: float = 0.0
     mean_ade_weight: float = 0.0
     num_threads: int = 1
     graph: GraphConfig = field(default_factory=GraphConfig)
@@ -81,6 +92,8 @@ class TrainConfig:
                 raise ConfigError(f"train.{key} must be >= 1, got {getattr(self, key)}")
         if not self.lr > 0:
             raise ConfigError(f"train.lr must be > 0, got {self.lr}")
+        if not 0.0 <= self.scale_augment < 1.0:
+            raise ConfigError(f"train.scale_augment must be in [0, 1), got {self.scale_augment}")
         if not (self.mean_ade_weight >= 0 and self.mean_ade_weight < float("inf")):
             raise ConfigError(
                 f"train.mean_ade_weight must be finite and >= 0, got {self.mean_ade_weight}"
@@ -138,10 +151,10 @@ def _train_epoch(
 ) -> float:
     model.train()
     batching: Batching = config.batching
+    augmentation = Augmentation(config.rotation_augment, config.flip_augment, config.scale_augment)
     losses = []
     for indices in batch_indices(data.num_peds, config.batch_size, rng, batching):
-        rotation = rng.uniform(0.0, 2 * np.pi, len(indices)) if config.rotation_augment else None
-        batch = make_batch(data, indices, rotation)
+        batch = make_batch(data, indices, *augmentation.draw(rng, len(indices)))
         raw = model(batch.nodes, batch.graphs, batch.mask)
         loss = window_objective(raw, batch.target, batch.mask, config.mean_ade_weight).mean()
         optimizer.zero_grad(set_to_none=True)
