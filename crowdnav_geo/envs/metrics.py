@@ -66,6 +66,9 @@ class EpisodeMetrics:
 
     def record_frame(self, positions: np.ndarray, present: np.ndarray) -> None:
         """Add the true positions [H, 2] m at a new forecaster frame; score due forecasts."""
+        if not self._pending:  # a forecast made from now on is scored on later frames only
+            self._frame += 1
+            return
         if self._truth is None or self._truth.shape[1] != len(present):
             self._truth = np.zeros((PRED_FRAMES, len(present), 2))
             self._truth_present = np.zeros((PRED_FRAMES, len(present)), dtype=bool)

@@ -96,6 +96,20 @@ class CrowdObservation(ObservationType):
             np.array([-r, -r, 0.0, 0.0, -1.0], np.float32), (k, PRED_FRAMES, 1)
         )
         self._forecast_high = np.tile(np.array([r, r, r, r, 1.0], np.float32), (k, PRED_FRAMES, 1))
+        # Every key is a view of one float32 buffer, so that a step zeroes and clips it in one
+        # pass each (0 lies inside every bound, so clipping the zero padding changes nothing).
+        sizes = {"robot": 8, "humans": 6 * k, "human_mask": k, "forecasts": 5 * PRED_FRAMES * k}
+        sizes["forecast_mask"] = k
+        ends = np.cumsum(list(sizes.values()))
+        self._slices = {
+            key: slice(int(end - size), int(end))
+            for (key, size), end in zip(sizes.items(), ends, strict=True)
+        }
+        unit_low, unit_high = np.zeros(k, np.float32), np.ones(k, np.float32)
+        lows = (self._robot_low, self._human_low, unit_low, self._forecast_low, unit_low)
+        highs = (self._robot_high, self._human_high, unit_high, self._forecast_high, unit_high)
+        self._low = np.concatenate([bound.ravel() for bound in lows])
+        self._high = np.concatenate([bound.ravel() for bound in highs])
 
     def space(self) -> spaces.Dict:
         """Dict of Boxes (see the class docstring)."""
@@ -118,55 +132,46 @@ class CrowdObservation(ObservationType):
     def observe(self, state: CrowdState, forecast: HumanForecast) -> Observation:
         """Vectorised over humans: one argsort picks the K nearest present ones."""
         k = self.max_humans
-        px, py = state.robot_position
-        gx, gy = state.goal
-        vx, vy = state.robot_velocity
-        robot = np.array(
-            [
-                gx - px,
-                gy - py,
-                vx,
-                vy,
-                state.robot_radius,
-                state.preferred_speed,
-                math.cos(state.heading),
-                math.sin(state.heading),
-            ],
-            dtype=np.float32,
+        buffer = np.zeros(self._low.shape[0], dtype=np.float32)
+        slices = self._slices
+        observation = {key: buffer[where] for key, where in slices.items()}
+        px, py = state.robot_position.tolist()  # tolist: the cheapest unpacking
+        gx, gy = state.goal.tolist()
+        vx, vy = state.robot_velocity.tolist()
+        heading = state.heading
+        observation["robot"][:] = (
+            gx - px,
+            gy - py,
+            vx,
+            vy,
+            state.robot_radius,
+            state.preferred_speed,
+            math.cos(heading),
+            math.sin(heading),
         )
-        np.clip(robot, self._robot_low, self._robot_high, out=robot)
-
-        humans = np.zeros((k, 6), dtype=np.float32)
-        forecasts = np.zeros((k, PRED_FRAMES, 5), dtype=np.float32)
-        human_mask = np.zeros(k, dtype=np.float32)
-        forecast_mask = np.zeros(k, dtype=np.float32)
         order = nearest_humans(state, k)
         sensor = self.config.observation.sensor_range
         if sensor is not None and order.shape[0]:
             order = order[np.hypot(*state.human_offsets[order].T) <= sensor]
         n = order.shape[0]
         if n:
-            humans[:n, 0:2] = state.human_offsets[order]
-            humans[:n, 2:4] = state.human_velocities[order]
-            humans[:n, 4] = state.human_radii[order]
-            humans[:n, 5] = 1.0
-            human_mask[:n] = 1.0
-            np.clip(humans, self._human_low, self._human_high, out=humans)
-            has_forecast = forecast.mask[order]
-            if has_forecast.any():
-                rows = forecast.table()[order]  # [n, 12, 5], zero where not forecast
+            humans = observation["humans"].reshape(k, 6)[:n]
+            humans[:, 0:2] = state.human_offsets.take(order, axis=0)
+            humans[:, 2:4] = state.human_velocities.take(order, axis=0)
+            humans[:, 4] = state.human_radii.take(order)
+            humans[:, 5] = 1.0
+            observation["human_mask"][:n] = 1.0
+            if np.count_nonzero(forecast.mask):  # never with ``none``: its slots stay zero
+                has_forecast = forecast.mask.take(order)
+                rows = forecast.table().take(order, axis=0)  # [n, 12, 5], zero if not forecast
                 rows[..., 0:2] -= state.robot_position.astype(np.float32)
-                rows[~has_forecast] = 0.0
-                forecasts[:n] = rows
-                forecast_mask[:n] = has_forecast
-                np.clip(forecasts, self._forecast_low, self._forecast_high, out=forecasts)
-        return {
-            "robot": robot,
-            "humans": humans.reshape(-1),
-            "human_mask": human_mask,
-            "forecasts": forecasts.reshape(-1),
-            "forecast_mask": forecast_mask,
-        }
+                if np.count_nonzero(has_forecast) < n:
+                    rows[~has_forecast] = 0.0
+                observation["forecasts"].reshape(k, PRED_FRAMES, 5)[:n] = rows
+                observation["forecast_mask"][:n] = has_forecast
+        np.maximum(buffer, self._low, out=buffer)  # = np.clip per key, in one pass
+        np.minimum(buffer, self._high, out=buffer)
+        return observation
 
 
 def nearest_humans(state: CrowdState, k: int) -> np.ndarray:
@@ -174,8 +179,8 @@ def nearest_humans(state: CrowdState, k: int) -> np.ndarray:
     clearance = state.human_clearance
     if clearance.shape[0] == 0:
         return np.zeros(0, dtype=np.int64)
-    order = np.argsort(clearance, kind="stable")[:k]
-    return order[np.isfinite(clearance[order])]
+    # absent humans have clearance inf, so they sort after every present one
+    return np.argsort(clearance, kind="stable")[: min(k, np.count_nonzero(state.human_present))]
 
 
 def unflatten(observation: Observation) -> Observation:
