@@ -38,6 +38,11 @@ from crowdnav_geo.crowd.scenarios import Scenario, register_scenario
 from crowdnav_geo.errors import DatasetError
 
 FRAME_ID_STEP = 10  # annotated frames are 10 frame ids (0.4 s) apart in ETH/UCY
+#: [m] extra gap between a robot's start and the pedestrians of its first step: the distance a
+#: robot covers in one 0.4 s step at the default 1 m/s, so no first action can touch them.
+ROBOT_START_MARGIN_M = 0.4
+#: [m] depth of the band inside the near side of the pedestrians' area where robots start.
+START_BAND_M = 1.5
 
 
 @dataclass(frozen=True)
@@ -263,6 +268,26 @@ class ReplayScenario(Scenario):
         """The replay behaviour."""
         return ReplayBehavior(self.config)
 
+    def _occupied_early(
+        self, tracks: RecordingTracks, columns: np.ndarray, start: float
+    ) -> np.ndarray:
+        """Recorded positions ``[N, 2]`` m of the window's pedestrians early in the episode.
+
+        Every position a pedestrian present at ``start``, or entering soon after, takes during
+        the first control step and one frame more (sampled every 0.05 s): a robot placed clear of
+        all of them (by ``spawn_clearance + ROBOT_START_MARGIN_M``) neither starts in contact nor
+        is walked into during its first step, whatever it does at up to 1 m/s.
+        """
+        from crowdnav_geo.data import FRAME_PERIOD_S
+
+        horizon = self.config.dt + FRAME_PERIOD_S
+        points = []
+        for offset in np.arange(0.0, horizon + 1e-9, 0.05):
+            positions, present = tracks.at(start + float(offset), columns)
+            points.append(positions[present])
+        occupied = np.concatenate(points)
+        return np.column_stack([occupied.real, occupied.imag])
+
     def generate(
         self, rng: np.random.Generator, num_humans: int, num_robots: int
     ) -> ScenarioLayout:
@@ -304,12 +329,19 @@ class ReplayScenario(Scenario):
             np.column_stack([window_positions.real, window_positions.imag]), 95, axis=0
         )
         axis = int(np.argmax(high - low))
-        occupied = layout.human_starts[present]
+        occupied = self._occupied_early(tracks, columns, start)
+
+        # Starts lie in a band up to START_BAND_M inside the near side (a group crossing the side
+        # must not block every start); goals lie on the far side.
+        band = min(START_BAND_M, 0.25 * float(high[axis] - low[axis]))
 
         def side(end: int) -> Any:
             def propose(r: np.random.Generator, k: int) -> np.ndarray:
                 points = r.uniform(low, high, size=(k, 2))
-                points[:, axis] = (low if end == 0 else high)[axis]
+                if end == 0:
+                    points[:, axis] = low[axis] + r.uniform(0.0, band, size=k)
+                else:
+                    points[:, axis] = high[axis]
                 return points
 
             return propose
@@ -324,7 +356,7 @@ class ReplayScenario(Scenario):
             layout,
             occupied=occupied,
             occupied_radius=self.config.human_radius,
-            clearance=self.config.spawn_clearance,
+            clearance=self.config.spawn_clearance + ROBOT_START_MARGIN_M,
             what="robot",
             where=where,
         )
@@ -349,11 +381,20 @@ def _register_replay_scenarios() -> None:
     named.update({f"replay_{r}": (r,) for r in RECORDINGS})
     for scenario_name, recordings in named.items():
         doc = f"Replay of ETH/UCY {', '.join(recordings)} (see :class:`ReplayScenario`)."
+        class_name = f"Replay{scenario_name.title().replace('_', '')}Scenario"
         cls = type(
-            f"Replay{scenario_name.title().replace('_', '')}Scenario",
+            class_name,
             (ReplayScenario,),
-            {"name": scenario_name, "recordings": recordings, "__doc__": doc},
+            {
+                "name": scenario_name,
+                "recordings": recordings,
+                "__doc__": doc,
+                # a module-level name, so that pickle finds the class (type() would say "abc")
+                "__module__": __name__,
+                "__qualname__": class_name,
+            },
         )
+        globals()[class_name] = cls
         register_scenario(cls)
 
 

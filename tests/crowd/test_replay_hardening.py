@@ -45,3 +45,20 @@ def test_reactive_replay_random_walks_stay_bounded(data_root):
         jump, speed = _random_walk(sim, seed, 50)
         assert jump < 5.0, seed  # eth records people walking up to 6.5 m/s
         assert speed <= MAX_BODY_SPEED_MS, seed
+
+
+def test_no_first_step_can_touch_a_recorded_pedestrian(data_root):
+    # CrowdGeo-Replay-v0 (zara1) collided at step 1 whatever the robot did on 4 of 100 seeds
+    # (41, 80 and 92 among them). Now every recorded position of the first step (and one frame
+    # more) is farther from the start than the two radii plus a full 1 m/s step.
+    for seed in range(100):
+        sim = CrowdSimulation({"scenario": "replay_zara1"})
+        sim.reset(np.random.default_rng(seed), num_robots=1)
+        behavior, cfg = sim._behavior, sim.config
+        robot = complex(*sim.robots.positions[0])
+        for offset in np.arange(0.0, 0.8 + 1e-9, 0.05):
+            positions, present = behavior.tracks.at(behavior.start_time + offset, behavior.columns)
+            gaps = np.abs(positions[present] - robot) - cfg.robot_radius - cfg.human_radius
+            assert (gaps >= 0.4 * 1.0).all(), (seed, offset, gaps.min())
+        collisions = sim.step(np.zeros((1, 2)))
+        assert not [c for c in collisions if c.kind == "robot-human"], seed
