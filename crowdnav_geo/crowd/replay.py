@@ -35,9 +35,9 @@ from crowdnav_geo.crowd.behavior import (
 from crowdnav_geo.crowd.config import CrowdConfig
 from crowdnav_geo.crowd.layout import ScenarioLayout, place_without_overlap
 from crowdnav_geo.crowd.scenarios import Scenario, register_scenario
+from crowdnav_geo.data.recordings import FRAME_ID_STEP  # 10 frame ids (0.4 s) between frames
 from crowdnav_geo.errors import DatasetError
 
-FRAME_ID_STEP = 10  # annotated frames are 10 frame ids (0.4 s) apart in ETH/UCY
 #: [m] extra gap between a robot's start and the pedestrians of its first step: the distance a
 #: robot covers in one 0.4 s step at the default 1 m/s, so no first action can touch them.
 ROBOT_START_MARGIN_M = 0.4

@@ -37,6 +37,7 @@ SPLIT_PARTS: tuple[SplitPart, ...] = ("train", "val", "test")
 
 FRAME_PERIOD_S = 0.4  # [s] between annotated frames (2.5 Hz)
 FRAME_ID_PERIOD_S = 0.04  # [s] per unit of frame id (ids step by 10 per annotated frame)
+FRAME_ID_STEP = 10  # frame ids between annotated frames (0.4 s): every id is first + k * 10
 
 DATA_ENV_VAR = "CROWDGEO_DATA"
 

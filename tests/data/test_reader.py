@@ -61,3 +61,33 @@ def test_empty_file(tmp_path: Path) -> None:
 def test_missing_file(tmp_path: Path) -> None:
     with pytest.raises(DatasetNotFoundError, match="does not exist"):
         read_trajectories(tmp_path / "nope.txt")
+
+
+@pytest.mark.parametrize(
+    ("text", "line", "words"),
+    [
+        ("10\t1\t1e300\t2.0\n", 1, "beyond"),
+        ("10\t1\t1.0\t2.0\n20\t1\t1.0\t-1500\n", 2, "beyond"),
+        ("1e300\t1\t1.0\t2.0\n", 1, "2\\^53"),
+        ("10\t1\t1.0\t2.0\n20\t1\t1.0\t2.0\n25\t1\t1.0\t2.0\n", 3, "off the recording's grid"),
+        ("10\t1\t1.0\t2.0\n13\t2\t1.0\t2.0\n", 2, "off the recording's grid"),
+    ],
+)
+def test_absurd_values_and_off_grid_frames_name_file_and_line(
+    tmp_path: Path, text: str, line: int, words: str
+) -> None:
+    path = _write(tmp_path, text)
+    with pytest.raises(DatasetError, match=words) as info:
+        read_trajectories(path)
+    assert f"{path}:{line}" in str(info.value)
+
+
+@pytest.mark.parametrize(
+    "data", [bytes(range(256)) * 4, b"10\t1\t1.0\t2.0\n\xff\xfe\x00garbage\n", b"\x89PNG\r\n\x1a\n"]
+)
+def test_binary_garbage_is_a_clear_error_naming_the_file(tmp_path: Path, data: bytes) -> None:
+    path = tmp_path / "garbage.txt"
+    path.write_bytes(data)
+    with pytest.raises(DatasetError, match=r"garbage\.txt") as info:
+        read_trajectories(path)
+    assert "UnicodeDecodeError" not in repr(info.value)
