@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import shlex
 import sys
 import tempfile
@@ -48,11 +49,9 @@ class Parser(argparse.ArgumentParser):
 
 
 def plain_text(doc: str | None) -> str:
-    """``doc`` without reST markup (double back-quotes, ``:role:`` prefixes), for ``--help``."""
-    text = (doc or "").strip().replace("``", "")
-    for role in (":func:", ":class:", ":mod:", ":data:", ":meth:", ":attr:"):
-        text = text.replace(role, "")
-    return text
+    """``doc`` without reST markup (double back-quotes, ``:role:`name``` references), for --help."""
+    text = re.sub(r":[a-z]+:`~?([^`]*)`", r"\1", (doc or "").strip())
+    return text.replace("``", "")
 
 
 def script_parser(doc: str | None, *, out: bool = False, **kwargs: Any) -> Parser:

@@ -1,12 +1,11 @@
 """CrowdGeo-v0 in a dozen lines: the predictive planner, the shipped GNN forecaster, one episode.
 
 Run: ``python examples/env_quickstart.py`` (a few seconds). Prints the episode summary and saves
-the frame at t = 6 s as ``docs/results/env_frame.png``.
+the frame at t = 6 s as ``env_frame.png`` in ``--out`` (``--out docs/results`` refreshes the
+picture in the README).
 """
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import gymnasium as gym
 from PIL import Image
@@ -14,11 +13,12 @@ from PIL import Image
 import crowdnav_geo  # noqa: F401  (registers CrowdGeo-v0)
 from crowdnav_geo.io import atomic_path
 from crowdnav_geo.policies import PredictivePlanner
-
-OUT = Path(__file__).resolve().parents[1] / "docs" / "results" / "env_frame.png"
+from crowdnav_geo.scripting import output_folder, run_script, script_parser
 
 
 def main() -> None:
+    args = script_parser(__doc__, out=True).parse_args()
+    out = output_folder(args.out) / "env_frame.png"
     env = gym.make("CrowdGeo-v0", render_mode="rgb_array")
     planner = PredictivePlanner()
     observation, info = env.reset(seed=2)
@@ -32,11 +32,11 @@ def main() -> None:
             break
     for key, value in info["episode_metrics"].items():
         print(f"{key:>22}: {value}")
-    with atomic_path(OUT) as tmp:
+    with atomic_path(out) as tmp:
         Image.fromarray(frame).save(tmp, format="PNG")
-    print(f"wrote {OUT}")
+    print(f"wrote {out}")
     env.close()
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

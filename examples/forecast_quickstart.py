@@ -1,6 +1,6 @@
 """Forecast three walkers with the shipped GNN weights and draw sampled futures.
 
-Run: python examples/forecast_quickstart.py
+Run: python examples/forecast_quickstart.py (a few seconds; it takes no options and writes no file).
 """
 
 from __future__ import annotations
@@ -9,9 +9,11 @@ import numpy as np
 import torch
 
 from crowdnav_geo.forecast import make_forecaster
+from crowdnav_geo.scripting import run_script, script_parser
 
 
 def main() -> None:
+    script_parser(__doc__).parse_args()
     torch.set_num_threads(1)
     steps = np.arange(8, dtype=np.float32)[:, None, None]  # 8 frames, 0.4 s apart
     starts = np.array([[0.0, 0.0], [4.0, 1.0], [2.0, -3.0]], dtype=np.float32)
@@ -26,4 +28,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -13,13 +13,19 @@ from crowdnav_geo.forecast.evaluate import evaluate
 from crowdnav_geo.forecast.gnn_forecaster import GNNForecaster
 from crowdnav_geo.forecast.graphs import GraphConfig
 from crowdnav_geo.forecast.train import TrainConfig, train
+from crowdnav_geo.scripting import run_script, script_parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The script's options (it writes no file)."""
+    parser = script_parser(__doc__)
+    parser.add_argument("--epochs", type=int, default=20, help="training epochs")
+    parser.add_argument("--graph", default="view", help="graph of the spatial edges")
+    return parser
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--epochs", type=int, default=20)
-    parser.add_argument("--graph", default="view")
-    args = parser.parse_args()
+    args = build_parser().parse_args()
     config = TrainConfig(scene="eth", epochs=args.epochs, graph=GraphConfig(graph=args.graph))
     result = train(config, split_windows("eth", "train"), split_windows("eth", "val"))
     metrics = evaluate(
@@ -29,4 +35,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

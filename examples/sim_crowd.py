@@ -12,19 +12,33 @@ import argparse
 import numpy as np
 
 from crowdnav_geo.crowd import CrowdSimulation, available_scenarios
+from crowdnav_geo.io import atomic_path
+from crowdnav_geo.scripting import run_script, script_parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The script's options."""
+    parser = script_parser(__doc__)
+    parser.add_argument(
+        "--scenario",
+        default="circle_crossing",
+        choices=available_scenarios(),
+        help="crowd scenario",
+    )
+    parser.add_argument("--humans", type=int, default=10, help="simulated pedestrians")
+    parser.add_argument("--steps", type=int, default=60, help="control steps of 0.4 s")
+    parser.add_argument("--speed", type=float, default=1.0, help="robot speed [m/s]")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the spawns")
+    parser.add_argument("--reactive", action="store_true", help="replayed people avoid the robot")
+    parser.add_argument("--invisible", action="store_true", help="people ignore the robot")
+    parser.add_argument(
+        "--plot", default=None, help="save a PNG of the trajectories here (default: no plot)"
+    )
+    return parser
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenario", default="circle_crossing", choices=available_scenarios())
-    parser.add_argument("--humans", type=int, default=10)
-    parser.add_argument("--steps", type=int, default=60, help="control steps of 0.4 s")
-    parser.add_argument("--speed", type=float, default=1.0, help="robot speed [m/s]")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--reactive", action="store_true", help="replayed people avoid the robot")
-    parser.add_argument("--invisible", action="store_true", help="people ignore the robot")
-    parser.add_argument("--plot", default=None, help="save a PNG of the trajectories here")
-    args = parser.parse_args()
+    args = build_parser().parse_args()
 
     sim = CrowdSimulation(
         {
@@ -69,11 +83,18 @@ def main() -> None:
             axis.plot(points[:, 0], points[:, 1], linewidth=1)
         robot = np.array(robots)[:, 0]
         axis.plot(robot[:, 0], robot[:, 1], color="red", linewidth=2.5, label="robot")
+        goal = sim.robots.goals[0]
+        axis.plot(*goal, marker="x", color="red", markersize=10, linestyle="none", label="goal")
+        axis.plot([], [], color="gray", linewidth=1, label="pedestrians (one colour each)")
+        axis.set_xlabel("x [m]")
+        axis.set_ylabel("y [m]")
+        axis.set_title(f"{args.scenario}: {args.steps} steps of {sim.config.dt} s")
         axis.set_aspect("equal")
-        axis.legend()
-        figure.savefig(args.plot, dpi=100)
+        axis.legend(loc="best", fontsize="small")
+        with atomic_path(args.plot) as tmp:
+            figure.savefig(tmp, dpi=100, format="png")
         print(f"saved {args.plot}")
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)
