@@ -30,7 +30,7 @@ from crowdnav_geo.crowd.layout import ScenarioLayout, validate_layout
 from crowdnav_geo.crowd.scenarios import Scenario, make_scenario
 from crowdnav_geo.errors import ConfigError, SimulationError
 from crowdnav_geo.sim.history import HistoryBuffer
-from crowdnav_geo.sim.world import AgentKind, Collision, World
+from crowdnav_geo.sim.world import AgentKind, Collision, World, safe_substep_distance
 
 #: [m] a move longer than this within one physics sub-step is a teleport, not a walk
 _TELEPORT_M = 5.0
@@ -304,8 +304,18 @@ class CrowdSimulation:
 
     # ------------------------------------------------------------------ stepping
     def _check_command(self, robot_velocities: Any) -> np.ndarray:
-        """Robot command ``[R, 2]`` m/s -> complex ``[R]``; raise on a bad shape or NaN/inf."""
-        command = np.ascontiguousarray(robot_velocities, dtype=np.float64)
+        """Robot command ``[R, 2]`` m/s -> complex ``[R]``; raise on a bad shape or NaN/inf.
+
+        Also rejects commands that are not real numbers (complex, strings) and speeds above
+        :func:`~crowdnav_geo.sim.world.safe_substep_distance` per physics sub-step, at which
+        pymunk could miss a contact (the robot would pass through walls and people).
+        """
+        raw = np.asarray(robot_velocities)
+        if raw.dtype.kind not in "iuf":
+            raise SimulationError(
+                f"robot_velocities must be real numbers (m/s), got dtype {raw.dtype}"
+            )
+        command = np.ascontiguousarray(raw, dtype=np.float64)
         if command.shape != (self.num_robots, 2):
             raise SimulationError(
                 f"robot_velocities must have shape [{self.num_robots}, 2] (m/s), "
@@ -317,7 +327,17 @@ class CrowdSimulation:
             raise SimulationError(
                 f"robot_velocities[{bad}] = {command[bad].tolist()} is not finite (NaN or inf)"
             )
-        return command.view(np.complex128).reshape(-1)
+        velocities = command.view(np.complex128).reshape(-1)
+        cfg = self.config
+        limit = safe_substep_distance(cfg.robot_radius, cfg.human_radius) / cfg.physics_dt
+        if self.num_robots and float(np.abs(velocities).max()) > limit * (1 + 1e-9):
+            bad = int(np.argmax(np.abs(velocities)))
+            raise SimulationError(
+                f"robot_velocities[{bad}] = {abs(velocities[bad]):.3g} m/s exceeds "
+                f"{limit:.3g} m/s, the most at which {cfg.physics_dt:.4g} s physics sub-steps "
+                "see every contact; raise physics_substeps or lower the speed"
+            )
+        return velocities
 
     def step(self, robot_velocities: Any) -> list[Collision]:
         """Advance one control step with the robots driven at ``robot_velocities``.

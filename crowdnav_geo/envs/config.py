@@ -284,17 +284,18 @@ def crowd_config(config: EnvConfig, num_robots: int = 1) -> Any:
     The environment's own quantities (see :data:`DERIVED_CROWD_KEYS`) come first, then the
     ``config.crowd`` overrides. Also bounds the robot's displacement per physics sub-step, since
     pymunk detects contacts only at the end of a sub-step: ``preferred_speed * physics_dt`` must
-    not exceed ``min(robot.radius + WALL_THICKNESS_M, (robot.radius + crowd.human_radius) / 2)``
-    (so the robot cannot cross a wall's centre line, nor close half a robot-human contact distance,
-    between two contact checks; the half leaves the other half to the pedestrian). At the default
-    0.1 s sub-step that allows 3 m/s; faster robots need more ``crowd.physics_substeps``.
+    not exceed :func:`~crowdnav_geo.sim.world.safe_substep_distance`, ``min(robot.radius +
+    WALL_THICKNESS_M, (robot.radius + crowd.human_radius) / 2)`` (so the robot cannot cross a
+    wall's centre line, nor close half a robot-human contact distance, between two contact checks;
+    the half leaves the other half to the pedestrian). At the default 0.1 s sub-step that allows
+    3 m/s; faster robots need more ``crowd.physics_substeps``.
 
     Raises:
         ConfigError: A bad crowd key, a radius beyond the observation's bound, or a speed that
             would tunnel (the message gives the sub-steps needed).
     """
     from crowdnav_geo.crowd import CrowdConfig
-    from crowdnav_geo.sim import WALL_THICKNESS_M
+    from crowdnav_geo.sim.world import safe_substep_distance
 
     check_crowd_keys(config)
     overrides = {**_derived_crowd_values(config), "num_robots": num_robots}
@@ -302,7 +303,7 @@ def crowd_config(config: EnvConfig, num_robots: int = 1) -> Any:
     crowd = apply_overrides(CrowdConfig(), overrides, where="config.crowd")
     check_number("config.crowd.human_radius", crowd.human_radius, gt=0.0, le=MAX_RADIUS_M, unit="m")
     radius = config.robot.radius
-    limit = min(radius + WALL_THICKNESS_M, 0.5 * (radius + crowd.human_radius))
+    limit = safe_substep_distance(radius, crowd.human_radius)
     speed = config.robot.preferred_speed
     if speed * crowd.physics_dt > limit * (1 + 1e-9):
         needed = math.ceil(speed * crowd.dt / limit)
@@ -431,6 +432,10 @@ def load_env_config(path: str | Path) -> dict[str, Any]:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError as error:
         raise ConfigError(f"{path}: scenario file not found") from error
+    except UnicodeDecodeError as error:
+        raise ConfigError(
+            f"{path}: not a text TOML file (byte {error.start} is not UTF-8)"
+        ) from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:

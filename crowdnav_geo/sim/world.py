@@ -49,6 +49,21 @@ MAX_BODY_SPEED_MS = 15.0  # [m/s] dynamic bodies are slowed to this after every 
 OWNER_ATTRIBUTE = "crowdgeo_owner"
 
 
+def safe_substep_distance(radius: float, other_radius: float) -> float:
+    """Largest distance [m] a body may move in one sub-step without pymunk missing a contact.
+
+    pymunk checks contacts only at the end of a sub-step. A body of ``radius`` that moves less than
+    ``radius + WALL_THICKNESS_M`` cannot cross a wall's centre line between two checks, and one
+    that moves less than half the contact distance ``radius + other_radius`` to a body coming the
+    other way at most as fast cannot pass through it.
+
+    Args:
+        radius: [m] the moving body.
+        other_radius: [m] the bodies it may meet.
+    """
+    return min(radius + WALL_THICKNESS_M, 0.5 * (radius + other_radius))
+
+
 _READ_FIELDS = pymunk_batch.BodyFields.POSITION | pymunk_batch.BodyFields.VELOCITY
 _WRITE_FIELDS = pymunk_batch.BodyFields.VELOCITY | pymunk_batch.BodyFields.FORCE
 

@@ -287,3 +287,12 @@ def test_actions_that_are_not_real_numbers_raise(kind, action):
     env.reset(seed=0)
     with pytest.raises(InvalidActionError):
         env.step(action)
+
+
+def test_a_binary_scenario_file_is_a_config_error_naming_it(tmp_path):
+    from crowdnav_geo.envs.config import env_config_from_file
+
+    path = tmp_path / "scene.toml"
+    path.write_bytes(b"\x89PNG\r\n\x1a\n\x00\xff")
+    with pytest.raises(ConfigError, match=r"scene\.toml"):
+        env_config_from_file(path)
