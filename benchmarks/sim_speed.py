@@ -3,11 +3,13 @@
 Both simulators get the same pedestrians (spawns, goals, initial velocities from our circle-crossing
 generator) and the same 0.4 s step; pedestrians stop at their goals in both. Runs alternate between
 the two simulators and the median per-step time is reported. A second part runs our simulator for
-``--memory-steps`` steps (default 100,000; ``--memory-steps 1000000`` is the long check) and reports
-the growth of the resident set size.
+``--memory-steps`` steps (default 100,000; ``--memory-steps 1000000`` is the long check), starting
+a new episode (``reset`` with a new seed) every ``--memory-reset-every`` steps (default 50, an
+episode of 20 s), and reports the growth of the resident set size.
 
     python benchmarks/sim_speed.py            # ~1-2 min; writes sim_speed.{md,json} into --out
     python benchmarks/sim_speed.py --memory-steps 1000000
+    python benchmarks/sim_speed.py --memory-only --memory-steps 1000000   # no PySocialForce
 
 Needs the ``bench`` extra (``pip install 'crowdnav-geo[bench]'``) for PySocialForce.
 """
@@ -189,8 +191,12 @@ def rss_mib() -> float:
     return float("nan")
 
 
-def memory_run(steps: int, backend: str) -> dict[str, float]:
-    """Resident set size while our 5-pedestrian circle crossing (1 robot) runs ``steps`` steps."""
+def memory_run(steps: int, backend: str, reset_every: int = 50) -> dict[str, float]:
+    """Resident set size while our 5-pedestrian circle crossing (1 robot) runs ``steps`` steps.
+
+    A new episode (``reset`` with the next seed) starts every ``reset_every`` steps (0: never), so
+    what each episode allocates (the pymunk world, its buffers, the history) is measured too.
+    """
     sim = CrowdSimulation(
         {"num_humans": 5, "new_goal_on_arrival": True, "social_force": {"backend": backend}}
     )
@@ -202,8 +208,12 @@ def memory_run(steps: int, backend: str) -> dict[str, float]:
     start = rss_mib()
     samples = [start]
     chunk = max(steps // 10, 1)
+    episodes = 0
     began = time.perf_counter()
     for k in range(steps):
+        if reset_every and k % reset_every == 0:
+            episodes += 1
+            sim.reset(np.random.default_rng(episodes))
         sim.step(command)
         sim.history.last(8)
         if (k + 1) % chunk == 0:
@@ -211,6 +221,8 @@ def memory_run(steps: int, backend: str) -> dict[str, float]:
     elapsed = time.perf_counter() - began
     return {
         "steps": steps,
+        "episodes": episodes,
+        "reset_every": reset_every,
         "rss_start_mib": start,
         "rss_end_mib": samples[-1],
         "rss_growth_mib": samples[-1] - start,
@@ -227,6 +239,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--memory-steps", type=int, default=100_000, help="steps of the memory check"
     )
     parser.add_argument(
+        "--memory-reset-every",
+        type=int,
+        default=50,
+        help="steps per episode of the memory check (a reset with a new seed); 0: never",
+    )
+    parser.add_argument(
+        "--memory-only",
+        action="store_true",
+        help="run only the memory check (no PySocialForce timing; no bench extra needed)",
+    )
+    parser.add_argument(
         "--backend",
         default="auto",
         choices=["auto", "numpy", "numba"],
@@ -235,10 +258,47 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def memory_line(memory: dict[str, float]) -> str:
+    """One sentence of the memory check's result."""
+    episodes = (
+        f"{memory['episodes']:,} episodes of {memory['reset_every']} steps"
+        if memory["reset_every"]
+        else "one episode"
+    )
+    return (
+        f"{memory['steps']:,} steps of 5 humans + 1 robot ({episodes}, reading the 8-frame "
+        f"history every step): RSS {memory['rss_start_mib']:.1f} -> "
+        f"{memory['rss_end_mib']:.1f} MiB (growth {memory['rss_growth_mib']:+.2f} MiB), "
+        f"{memory['steps_per_s']:,.0f} steps/s"
+    )
+
+
+def memory_only(args: argparse.Namespace, command: str) -> None:
+    """``--memory-only``: the memory check alone, written to sim_memory.{json,md}."""
+    json_path = output_folder(args.out) / "sim_memory.json"
+    memory = memory_run(args.memory_steps, args.backend, args.memory_reset_every)
+    print(f"memory: {memory_line(memory)}")
+    atomic_write_json(
+        json_path,
+        {
+            "benchmark": "benchmarks/sim_speed.py --memory-only",
+            "command": command,
+            "memory": memory,
+            "machine": platform.platform(),
+        },
+    )
+    text = f"# Crowd simulation memory\n\n`{command}`\n\n{memory_line(memory)}.\n"
+    atomic_write_text(json_path.with_suffix(".md"), text)
+    print(f"wrote {json_path} and {json_path.with_suffix('.md')}")
+
+
 def main() -> None:
     args = build_parser().parse_args()
-    json_path = output_folder(args.out) / "sim_speed.json"
     command = command_line("benchmarks/sim_speed.py")
+    if args.memory_only:
+        memory_only(args, command)
+        return
+    json_path = output_folder(args.out) / "sim_speed.json"
     import_pysocialforce()  # fails here, not after the timing, when the bench extra is missing
     logging.disable(logging.INFO)  # PySocialForce logs every construction
 
@@ -252,12 +312,8 @@ def main() -> None:
     )
     print("|---:|---:|---:|---:|---:|---:|")
     rows = speed_table(args.budget, args.backend)
-    memory = memory_run(args.memory_steps, args.backend)
-    print(
-        f"\nmemory: {memory['steps']:,} steps of 5 humans + 1 robot: RSS "
-        f"{memory['rss_start_mib']:.1f} -> {memory['rss_end_mib']:.1f} MiB "
-        f"(growth {memory['rss_growth_mib']:+.2f} MiB), {memory['steps_per_s']:,.0f} steps/s"
-    )
+    memory = memory_run(args.memory_steps, args.backend, args.memory_reset_every)
+    print(f"\nmemory: {memory_line(memory)}")
     from importlib.metadata import version
 
     atomic_write_json(
@@ -306,10 +362,8 @@ def main() -> None:
     ]
     lines += [
         "",
-        f"Memory: {memory['steps']:,} steps of 5 humans + 1 robot (default preset, reading the "
-        f"8-frame history every step): RSS {memory['rss_start_mib']:.1f} -> "
-        f"{memory['rss_end_mib']:.1f} MiB (growth {memory['rss_growth_mib']:+.2f} MiB). "
-        "`--memory-steps 1000000` runs the long check.",
+        f"Memory (default preset): {memory_line(memory)}. `--memory-steps 1000000` runs the "
+        "long check.",
     ]
     markdown_path = json_path.with_suffix(".md")
     atomic_write_text(markdown_path, "\n".join(lines) + "\n")
