@@ -8,6 +8,7 @@ pedestrians where they are at any time. All arrays are complex ``x + 1j y``.
 from __future__ import annotations
 
 import copy
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -144,6 +145,8 @@ class HumanBehavior(ABC):
 B = TypeVar("B", bound=type[HumanBehavior])
 
 ARRIVAL_SLOWDOWN_M = 1.0  # [m] pedestrians that stop at their goal slow down within this of it
+THROUGH_WALK_M = 50.0  # [m] a pedestrian walking through its goal aims this far beyond it
+THROUGH_WALK_MAX_DEG = 45.0  # [deg] ... in its heading, unless that is this far off its crossing
 
 #: name -> HumanBehavior subclass
 BEHAVIORS: dict[str, type[HumanBehavior]] = {}
@@ -293,13 +296,32 @@ class SocialForceCrowd:
 class GoalSeekingBehavior(HumanBehavior):
     """Pedestrians that walk to goals handed out by the scenario (social force, ORCA).
 
-    On arrival (within ``config.goal_tolerance``) a pedestrian gets a new goal from the scenario if
-    ``config.new_goal_on_arrival``; otherwise its desired speed falls linearly within
-    ``ARRIVAL_SLOWDOWN_M`` of the goal and it stands there. Subclasses decide how the walking
-    velocity follows from the steering target and the desired speed.
+    On arrival (within ``config.goal_tolerance``) of its goal a pedestrian
+
+    - walks on through it and leaves the scene, if ``config.new_goal_on_arrival`` and
+      ``config.reenter`` and the scene has open edges (:meth:`Scenario.entries` is not None): it
+      keeps its heading until it is ``layout.exit_margin`` beyond the edge, is absent for at least
+      one frame period, and comes back in as a new track at an entry point that same margin
+      outside, clear of everyone, heading for a goal across the scene. People in the recordings
+      come and go like this at the edges of the camera's view; turning round on the spot instead
+      adds a reversal to every crossing (docs/results/crowd_realism.md);
+    - otherwise gets a new goal from the scenario, if ``config.new_goal_on_arrival`` (it turns);
+    - otherwise slows down within ``ARRIVAL_SLOWDOWN_M`` of the goal and stands there.
+
+    Subclasses decide how the walking velocity follows from the steering target and the desired
+    speed; absent pedestrians are parked with desired speed 0.
     """
 
-    mutable_state: ClassVar[tuple[str, ...]] = ("goals", "desired_speeds")
+    changes_presence: ClassVar[bool] = True
+    mutable_state: ClassVar[tuple[str, ...]] = (
+        "goals",
+        "desired_speeds",
+        "_present",
+        "_passing",
+        "_left_at",
+        "_entry",
+        "_origins",
+    )
 
     def reset(self, scenario: Scenario, layout: ScenarioLayout, rng: np.random.Generator) -> None:
         """Take goals from ``layout`` and the desired speeds from :meth:`sample_speeds`."""
@@ -307,6 +329,7 @@ class GoalSeekingBehavior(HumanBehavior):
 
         self.scenario = scenario
         self.num_humans = len(layout.human_starts)
+        self.num_robots = len(layout.robot_starts)
         self.goals = layout.human_goals[:, 0] + 1j * layout.human_goals[:, 1]
         if layout.desired_speeds is not None:
             self.preferred_speeds = np.asarray(layout.desired_speeds, np.float64).copy()
@@ -314,21 +337,101 @@ class GoalSeekingBehavior(HumanBehavior):
             self.preferred_speeds = self.sample_speeds(rng, self.num_humans)
         self.desired_speeds = self.preferred_speeds.copy()
         self._plain_targets = type(scenario).steering_targets is Scenario.steering_targets
+        cfg = self.config
+        self._reenters = (
+            cfg.new_goal_on_arrival and cfg.reenter and scenario.entries(rng, 0) is not None
+        )
+        self._present = np.ones(self.num_humans, dtype=bool)
+        self._passing = np.zeros(self.num_humans, dtype=bool)  # walking through their goal
+        self._left_at = np.zeros(self.num_humans)  # [s] when the absent ones left
+        self._entry = np.zeros(self.num_humans, dtype=np.complex128)  # where they come back
+        self._origins = layout.human_starts[:, 0] + 1j * layout.human_starts[:, 1]  # crossing from
 
     def sample_speeds(self, rng: np.random.Generator, count: int) -> np.ndarray:
         """Desired speeds ``[count]`` m/s of a new episode (default: the social-force Gaussian)."""
         return sample_desired_speeds(self.config, rng, count)
 
+    def present(self, time: float) -> np.ndarray:
+        """``bool [H]``: those not away between leaving and coming back in."""
+        return self._present
+
+    def kinematic_positions(self, time: float) -> np.ndarray:
+        """Entry points ``complex [H]`` m of pedestrians coming back in.
+
+        The simulator places entering pedestrians there; none of this behaviour is kinematic.
+        """
+        return self._entry
+
     def update(self, state: AgentState, rng: np.random.Generator) -> None:
-        """Hand arrived pedestrians a new goal (or stop them)."""
+        """Arrivals (walk through, turn or stop), departures and returns."""
+        positions, velocities = state.humans
+        present = self._present
+        arrived = present & ~self._passing
+        arrived &= np.abs(self.goals - positions) < self.config.goal_tolerance
+        if arrived.any():
+            if self._reenters:
+                self._walk_through(np.flatnonzero(arrived), positions, velocities)
+            elif self.config.new_goal_on_arrival:
+                self._new_goals(np.flatnonzero(arrived), positions, rng, self.scenario.new_goals)
+            else:
+                self.desired_speeds[arrived] = 0.0
+        if self._reenters:
+            self._leave_and_return(state, rng)
+
+    def _walk_through(
+        self, index: np.ndarray, positions: np.ndarray, velocities: np.ndarray
+    ) -> None:
+        """Pedestrians ``index`` walk on in their heading, towards a point far beyond the goal.
+
+        If the heading is more than ``THROUGH_WALK_MAX_DEG`` off the direction of their crossing
+        (origin to goal), they walk on in that direction instead: someone pushed aside just at
+        the goal would otherwise leave sideways (along the outer face of a corridor's wall).
+        """
+        crossing = self.goals[index] - self._origins[index]
+        crossing /= np.maximum(np.abs(crossing), 1e-9)
+        heading = velocities[index] / np.maximum(np.abs(velocities[index]), 1e-9)
+        off = (heading * crossing.conj()).real < math.cos(math.radians(THROUGH_WALK_MAX_DEG))
+        heading[off] = crossing[off]
+        self.goals[index] = positions[index] + THROUGH_WALK_M * heading
+        self._passing[index] = True
+
+    def _leave_and_return(self, state: AgentState, rng: np.random.Generator) -> None:
         positions, _ = state.humans
-        arrived = np.abs(self.goals - positions) < self.config.goal_tolerance
-        if not arrived.any():
+        present = self._present
+        xy = np.column_stack([positions.real, positions.imag])
+        leaving = present & self._passing & self.scenario.outside(xy)
+        if leaving.any():
+            present[leaving] = False
+            self._passing[leaving] = False
+            self._left_at[leaving] = state.time
+            self.desired_speeds[leaving] = 0.0
+            self.goals[leaving] = self.parked_positions()[leaving]
+        away = ~present & (state.time - self._left_at >= self.config.frame_period - 1e-9)
+        if not away.any():
             return
-        if self.config.new_goal_on_arrival:
-            self._new_goals(np.flatnonzero(arrived), positions, rng, self.scenario.new_goals)
-        else:
-            self.desired_speeds[arrived] = 0.0
+        index = np.flatnonzero(away)
+        entries = self.scenario.entries(rng, len(index))
+        assert entries is not None
+        starts = entries[0][:, 0] + 1j * entries[0][:, 1]
+        goals = entries[1][:, 0] + 1j * entries[1][:, 1]
+        cfg = self.config
+        others = np.concatenate([state.positions[: state.num_robots], positions[present]])
+        room = np.concatenate(
+            [
+                np.full(state.num_robots, cfg.robot_radius),
+                np.full(int(present.sum()), cfg.human_radius),
+            ]
+        )
+        room += cfg.human_radius + cfg.spawn_clearance
+        for k, i in enumerate(index):
+            if len(others) and (np.abs(others - starts[k]) < room).any():
+                continue  # blocked: try another entry at the next step
+            present[i] = True
+            self._entry[i] = self._origins[i] = starts[k]
+            self.goals[i] = goals[k]
+            self.desired_speeds[i] = self.preferred_speeds[i]
+            others = np.append(others, starts[k])
+            room = np.append(room, 2 * cfg.human_radius + cfg.spawn_clearance)
 
     def _new_goals(
         self,

@@ -20,10 +20,24 @@ def _check_positive(owner: object, names: tuple[str, ...], *, allow_zero: bool =
 
 @dataclass
 class SocialForceConfig:
-    """Constants of the Helbing & Molnár (1995) social-force model with its anisotropic weight.
+    """Constants of the Helbing & Molnár (1995) social-force model, with anticipation.
 
     Defaults are the values of D. Helbing and P. Molnár, "Social force model for pedestrian
-    dynamics", Phys. Rev. E 51, 4282 (1995), unless stated otherwise.
+    dynamics", Phys. Rev. E 51, 4282 (1995), unless stated otherwise. Two terms are added so that
+    crowds move like the ETH/UCY recordings (docs/results/crowd_realism.md measured both):
+
+    - an anticipatory force from the time to collision ``tau`` of each pair, the gradient in
+      velocity of ``E = k tau^-2 exp(-tau / tau0)`` (I. Karamouzas, B. Skinner and S. J. Guy,
+      "Universal power law governing pedestrian interactions", Phys. Rev. Lett. 113, 238701
+      (2014): ``k = 1.5 m^2/s^2``, ``tau0 = 3 s``): people start to sidestep a few seconds before
+      they would meet, instead of swerving when the short-range HM95 potential bites;
+    - a turn-rate limit on the velocity's direction (ours): at most ``max_turn_rate`` of heading
+      change per second; speed changes (braking) stay free.
+
+    With anticipation the HM95 potential only keeps bodies apart, so its strength is lowered
+    from HM95's 2.1 to 0.8 m^2/s^2 (ours; the measured choice between fewer contacts and less
+    turning). ``anticipation_strength = 0``, ``max_turn_rate = 0`` and ``pedestrian_strength =
+    2.1`` give back the plain HM95 model.
     """
 
     relaxation_time: float = 0.5  # [s] tau, time to reach the desired velocity (HM95)
@@ -31,7 +45,7 @@ class SocialForceConfig:
     desired_speed_std: float = 0.26  # [m/s] standard deviation of the desired speeds (HM95)
     desired_speed_min: float = 0.5  # [m/s] lower clip of sampled desired speeds (ours)
     max_speed_factor: float = 1.3  # v_max = 1.3 v0 (HM95)
-    pedestrian_strength: float = 2.1  # [m^2/s^2] V0 of the pedestrian potential (HM95)
+    pedestrian_strength: float = 0.8  # [m^2/s^2] V0 of the pedestrian potential (HM95: 2.1)
     pedestrian_range: float = 0.3  # [m] sigma of the pedestrian potential (HM95)
     # [s] Delta t of the other's step in the elliptical potential. HM95 suggest ~2 s; we use the
     # 0.4 s of the reference implementations (Kreiss's socialforce, PySocialForce): with 2 s people
@@ -49,6 +63,11 @@ class SocialForceConfig:
     interaction_cutoff: float = (
         3.0  # [m] skip pairs farther than |s| + this (force < 5e-5 V0/sigma)
     )
+    anticipation_strength: float = 1.5  # [m^2/s^2] k of the time-to-collision energy (KSG14)
+    anticipation_time: float = 3.0  # [s] tau0, its exponential cutoff (KSG14)
+    anticipation_horizon: float = 8.0  # [s] collisions further ahead than this are ignored (ours)
+    anticipation_max: float = 5.0  # [m/s^2] cap on the summed anticipatory acceleration (ours)
+    max_turn_rate: float = 60.0  # [deg/s] heading change of a walker per second; 0: no limit (ours)
     backend: Literal["auto", "numpy", "numba"] = "auto"  # "auto": numba when installed
 
     def __post_init__(self) -> None:
@@ -74,9 +93,13 @@ class SocialForceConfig:
                 "wall_strength",
                 "out_of_view_factor",
                 "robot_strength_factor",
+                "anticipation_strength",
+                "anticipation_max",
+                "max_turn_rate",
             ),
             allow_zero=True,
         )
+        _check_positive(self, ("anticipation_time", "anticipation_horizon"))
         if self.field_of_view > 360.0:
             raise ConfigError(
                 f"SocialForceConfig.field_of_view must be <= 360, got {self.field_of_view}"
@@ -141,6 +164,9 @@ class LayoutConfig:
     room_width: float = 8.0  # [m]
     door_width: float = 1.6  # [m] gap between the rooms: two 0.6 m wide people can pass
     spawn_noise: float = 0.5  # [m] half-width of the uniform noise on circle-crossing spawns
+    # [m] walkers leave this far beyond an open scene's edge (circle, square, corridor ends) and
+    # come back in as far out (CrowdConfig.reenter)
+    exit_margin: float = 1.5
 
     def __post_init__(self) -> None:
         _check_positive(self, tuple(f.name for f in fields(self) if f.name != "spawn_noise"))
@@ -199,6 +225,9 @@ class CrowdConfig:
     robot_visible: bool = True  # False: pedestrians ignore the robot (CrowdNav's invisible robot)
     goal_tolerance: float = 0.3  # [m] a pedestrian within this of its goal has arrived
     new_goal_on_arrival: bool = True  # an arrived pedestrian gets a new goal (else it stops)
+    # with new goals: an arrived pedestrian walks on through its goal, leaves the scene and comes
+    # back in as a new track (scenes with open edges); False, or a closed scene: it turns round
+    reenter: bool = True
     spawn_clearance: float = 0.1  # [m] extra gap between spawned bodies and to walls
     social_force: SocialForceConfig = field(default_factory=SocialForceConfig)
     orca: OrcaConfig = field(default_factory=OrcaConfig)

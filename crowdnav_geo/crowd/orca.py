@@ -104,7 +104,10 @@ class OrcaBehavior(GoalSeekingBehavior):
     """
 
     name = "orca"
-    mutable_state: ClassVar[tuple[str, ...]] = ("goals", "desired_speeds", "_change_index")
+    mutable_state: ClassVar[tuple[str, ...]] = (
+        *GoalSeekingBehavior.mutable_state,
+        "_change_index",
+    )
 
     def __init__(self, config: CrowdConfig) -> None:
         super().__init__(config)
@@ -147,10 +150,12 @@ class OrcaBehavior(GoalSeekingBehavior):
         if index <= self._change_index:
             return
         self._change_index = index
-        changing = np.flatnonzero(rng.random(self.num_humans) < orca.goal_change_chance)
+        walking = self._present & ~self._passing  # not on their way out or away
+        changing = np.flatnonzero((rng.random(self.num_humans) < orca.goal_change_chance) & walking)
         if len(changing):
             positions, _ = state.humans
             self._new_goals(changing, positions, rng, self.scenario.random_goals)
+            self._origins[changing] = positions[changing]  # a new crossing starts here
 
     def _simulator(self, horizon: float, num_robots: int) -> Any:
         """The episode's RVO2 simulator: obstacles, then one agent per pedestrian and robot.

@@ -60,6 +60,18 @@ class Scenario(ABC):
         """
         return self.new_goals(rng, positions, goals)
 
+    def entries(self, rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """Entry points and goals ``([count, 2], [count, 2])`` m of pedestrians coming back in.
+
+        Scenes with open edges return points ``config.layout.exit_margin`` outside them; closed
+        scenes return None, and their pedestrians turn towards a new goal instead of leaving.
+        """
+        return None
+
+    def outside(self, positions: np.ndarray) -> np.ndarray:
+        """``bool [k]``: points ``[k, 2]`` m beyond the exit margin, where walkers leave."""
+        return np.zeros(len(positions), dtype=bool)
+
     def make_behavior(self) -> HumanBehavior:
         """The pedestrian behaviour this scenario runs: ``config.behavior`` unless overridden."""
         from crowdnav_geo.crowd.behavior import make_behavior
@@ -196,6 +208,21 @@ class CircleCrossingScenario(Scenario):
         jitter = rng.uniform(-noise, noise, size=positions.shape)
         return radius * np.column_stack([np.cos(angle), np.sin(angle)]) + jitter
 
+    def entries(self, rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """Enter at a uniform angle outside the circle, heading for the opposite point on it."""
+        lay = self.config.layout
+        angle = rng.uniform(0.0, 2 * math.pi, size=count)
+        unit = np.column_stack([np.cos(angle), np.sin(angle)])
+        jitter = rng.uniform(-lay.spawn_noise, lay.spawn_noise, size=(count, 2))
+        return (lay.circle_radius + lay.exit_margin) * unit, -lay.circle_radius * unit + jitter
+
+    def outside(self, positions: np.ndarray) -> np.ndarray:
+        """Beyond ``circle_radius + exit_margin`` from the centre."""
+        lay = self.config.layout
+        return np.asarray(
+            np.hypot(positions[:, 0], positions[:, 1]) > lay.circle_radius + lay.exit_margin
+        )
+
 
 @register_scenario
 class SquareCrossingScenario(Scenario):
@@ -254,6 +281,19 @@ class SquareCrossingScenario(Scenario):
         """A fresh point on the other side of the square."""
         sign = np.where(positions[:, 0] >= 0, -1.0, 1.0)
         return self._side_points(rng, len(positions), sign)
+
+    def entries(self, rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """Enter beyond the left or right edge, heading for a point on the other side."""
+        lay = self.config.layout
+        sign = np.where(rng.random(count) < 0.5, -1.0, 1.0)
+        y = rng.uniform(-lay.square_width / 2, lay.square_width / 2, size=count)
+        starts = np.column_stack([sign * (lay.square_width / 2 + lay.exit_margin), y])
+        return starts, self._side_points(rng, count, -sign)
+
+    def outside(self, positions: np.ndarray) -> np.ndarray:
+        """Beyond ``exit_margin`` outside the square."""
+        lay = self.config.layout
+        return np.asarray(np.abs(positions).max(axis=1) > lay.square_width / 2 + lay.exit_margin)
 
 
 def _wall_box(x0: float, x1: float, y0: float, y1: float) -> list[list[list[float]]]:
@@ -346,6 +386,38 @@ class CorridorScenario(Scenario):
     ) -> np.ndarray:
         """Turn round: a point before the opposite end."""
         return self._end_points(rng, len(goals), -np.sign(goals[:, 0]))
+
+    def entries(self, rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """Enter beyond either open end, in line with the corridor, heading for the other end."""
+        lay = self.config.layout
+        sign = np.where(rng.random(count) < 0.5, -1.0, 1.0)
+        goals = self._end_points(rng, count, -sign)
+        starts = self._end_points(rng, count, sign)
+        starts[:, 0] = sign * (lay.corridor_length / 2 + lay.exit_margin)
+        return starts, goals
+
+    def outside(self, positions: np.ndarray) -> np.ndarray:
+        """Beyond ``exit_margin`` past either open end."""
+        lay = self.config.layout
+        return np.asarray(np.abs(positions[:, 0]) > lay.corridor_length / 2 + lay.exit_margin)
+
+    def steering_targets(self, positions: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """Walkers outside the corridor whose goal lies in it aim into its nearer mouth first.
+
+        Otherwise someone pushed aside outside the corridor would walk along the outer face of a
+        wall. The mouth point is 1 m inside the end, at the walker's height kept 0.5 m off the
+        walls; a walker beside the mouth or behind a wall first aims 0.7 m in front of it.
+        """
+        lay = self.config.layout
+        half_l, half_w = lay.corridor_length / 2, lay.corridor_width / 2
+        lane = half_w - self.config.human_radius - 0.5
+        side = np.sign(positions.real)
+        outside = (np.abs(positions.real) > half_l) | (np.abs(positions.imag) > half_w)
+        entering = outside & (np.abs(goals.real) <= half_l)
+        height = np.clip(positions.imag, -lane, lane)
+        beside = np.abs(positions.imag) > half_w - self.config.human_radius
+        ahead = np.where(beside, half_l + 0.7, half_l - 1.0)
+        return np.where(entering, side * ahead + 1j * height, goals)
 
 
 @register_scenario

@@ -42,9 +42,15 @@ from crowdnav_geo.crowd.social_force_numba import (
     P_OUT_OF_VIEW,
     P_STEP_TIME,
     P_STRENGTH,
+    P_TTC_HORIZON,
+    P_TTC_INV_TIME,
+    P_TTC_MAX,
+    P_TTC_STRENGTH,
+    P_TURN_RATE,
     P_WALL_INV_RANGE,
     P_WALL_STRENGTH,
     P_WALL_THICKNESS,
+    TURN_MIN_SPEED,
     load_kernel,
 )
 from crowdnav_geo.errors import ConfigError
@@ -102,10 +108,17 @@ class SocialForceModel:
         self.wall_offset = WALL_THICKNESS_M
         params[P_WALL_THICKNESS] = self.wall_offset
         params[P_CUTOFF] = config.interaction_cutoff
+        params[P_TTC_STRENGTH] = config.anticipation_strength
+        params[P_TTC_INV_TIME] = 1.0 / config.anticipation_time
+        params[P_TTC_HORIZON] = config.anticipation_horizon
+        params[P_TTC_MAX] = config.anticipation_max
+        params[P_TURN_RATE] = math.radians(config.max_turn_rate)
         self._params = params
+        self._body_radius = human_radius
         self._valid = np.zeros((0, 0), dtype=bool)
         self._padding = np.zeros((0, 0))
         self._contact = np.zeros(0)
+        self._bodies = np.zeros(0)
 
     def set_pairs(self, valid: np.ndarray, source_radii: np.ndarray | None = None) -> None:
         """Which pairs interact and how large the sources are.
@@ -122,6 +135,10 @@ class SocialForceModel:
             if self.config.use_body_radii
             else np.zeros(valid.shape[1])
         )
+        # anticipation predicts when the bodies would touch, so it always uses their radii
+        own = self._body_radius
+        body_radii = np.full(valid.shape[1], own) if source_radii is None else source_radii
+        self._bodies = np.asarray(body_radii, np.float64) + own
 
     def accelerations(
         self,
@@ -197,6 +214,10 @@ class SocialForceModel:
         weight = np.where(behind <= -self.cos_fov * d1, 1.0, self.out_of_view)
         force *= weight
         acc += force.sum(axis=1)
+        if self.config.anticipation_strength > 0.0:
+            acc += self.anticipation(
+                positions, velocities, sources, source_velocities, source_strength
+            )
 
         if len(self.wall_start):
             acc = acc + self.wall_accelerations(positions)
@@ -246,6 +267,8 @@ class SocialForceModel:
             source_strength,
         )
         result = cap_speed(velocities + acc * horizon, max_speeds)
+        if self.config.max_turn_rate > 0.0:
+            result = limit_turn(velocities, result, self._params[P_TURN_RATE] * horizon)
         if force_scale > 0.0:
             result = (result - velocities) * force_scale
         if out is None:
@@ -282,6 +305,7 @@ class SocialForceModel:
             source_velocities,
             source_strength,
             self._contact,
+            self._bodies,
             self._valid,
             self.wall_start,
             self.wall_along,
@@ -291,6 +315,43 @@ class SocialForceModel:
         )
         return out
 
+    def anticipation(
+        self,
+        positions: np.ndarray,
+        velocities: np.ndarray,
+        sources: np.ndarray,
+        source_velocities: np.ndarray,
+        source_strength: np.ndarray,
+    ) -> np.ndarray:
+        """Anticipatory acceleration ``complex [N]`` m/s^2 from each pair's time to collision.
+
+        For ``w = x_b - x_a`` and ``u = v_a - v_b`` the bodies touch first after ``tau``, the
+        smaller root of ``|w - u tau| = r_a + r_b``. The acceleration is ``-grad_u E`` with
+        ``E = k tau^-2 exp(-tau / tau0)``, ``k`` scaled by the source's strength::
+
+            k exp(-tau / tau0) (2 / tau + 1 / tau0) (tau u - w) / (tau sqrt(d)),
+
+        ``d = (w.u)^2 - |u|^2 (|w|^2 - (r_a + r_b)^2)``, for pairs that approach, do not touch yet
+        and would touch within ``anticipation_horizon``; the sum is capped at
+        ``anticipation_max``. Arguments as in :meth:`accelerations`.
+        """
+        cfg = self.config
+        w = sources[None, :] - positions[:, None]  # [N, M]
+        u = velocities[:, None] - source_velocities[None, :]
+        qa = u.real * u.real + u.imag * u.imag
+        qb = w.real * u.real + w.imag * u.imag
+        qc = w.real * w.real + w.imag * w.imag - self._bodies * self._bodies
+        disc = qb * qb - qa * qc
+        near = self._valid & (qc > 0.0) & (qb > 0.0) & (disc > 0.0) & (qa > 1e-9)
+        root = np.sqrt(np.where(near, disc, 1.0))
+        ttc = np.where(near, qc, 1.0) / (np.where(near, qb, 1.0) + root)
+        near &= ttc < cfg.anticipation_horizon
+        inv_time = self._params[P_TTC_INV_TIME]
+        grad = (cfg.anticipation_strength * source_strength) * np.exp(-ttc * inv_time)
+        grad *= (2.0 / ttc + inv_time) / (ttc * root)
+        total = np.where(near, grad * (ttc * u - w), 0.0).sum(axis=1)
+        return np.asarray(cap_speed(total, np.full(len(total), cfg.anticipation_max)))
+
     def wall_accelerations(self, positions: np.ndarray) -> np.ndarray:
         """Repulsion ``complex [N]`` m/s^2 from every wall segment (HM95 eq. 6, exponential)."""
         rel = positions[:, None] - self.wall_start[None, :]
@@ -299,6 +360,22 @@ class SocialForceModel:
         dist = np.maximum(np.abs(away), 1e-6)
         magnitude = self.wall_strength * np.exp(-(dist - self.wall_offset) * self.wall_inv_range)
         return np.asarray((magnitude * away / dist).sum(axis=1))
+
+
+def limit_turn(velocities: np.ndarray, targets: np.ndarray, max_turn: float) -> np.ndarray:
+    """Targets ``complex [N]`` m/s whose change across each current heading is capped.
+
+    The component of ``targets - velocities`` perpendicular to ``velocities`` is clipped to
+    ``max_turn * max(|v|, TURN_MIN_SPEED)`` (``max_turn`` = turn rate x horizon [rad]); the
+    component along it (speeding up, braking) is kept. Standing pedestrians are not limited.
+    """
+    speed = np.abs(velocities)
+    moving = speed > 1e-6
+    heading = np.where(moving, velocities / np.where(moving, speed, 1.0), 0.0)
+    change = (targets - velocities) * heading.conj()  # along + 1j * across
+    cap = max_turn * np.maximum(speed, TURN_MIN_SPEED)
+    limited = velocities + (change.real + 1j * np.clip(change.imag, -cap, cap)) * heading
+    return np.asarray(np.where(moving, limited, targets))
 
 
 def cap_speed(velocities: np.ndarray, max_speeds: np.ndarray) -> np.ndarray:

@@ -19,7 +19,11 @@ import numpy as np
 P_INV_TAU, P_STRENGTH, P_INV_RANGE, P_STEP_TIME, P_COS_FOV, P_OUT_OF_VIEW = range(6)
 P_WALL_STRENGTH, P_WALL_INV_RANGE, P_WALL_THICKNESS, P_HORIZON, P_CUTOFF = range(6, 11)
 P_FORCE_SCALE = 11
-NUM_PARAMS = 12
+P_TTC_STRENGTH, P_TTC_INV_TIME, P_TTC_HORIZON, P_TTC_MAX, P_TURN_RATE = range(12, 17)
+NUM_PARAMS = 17
+#: [m/s] below this speed the turn-rate limit acts as at this speed, so standing people can step
+#: aside (slowly) in any direction
+TURN_MIN_SPEED = 0.5
 
 
 def _kernel(
@@ -32,6 +36,7 @@ def _kernel(
     source_velocities: np.ndarray,
     source_strength: np.ndarray,
     contact: np.ndarray,
+    bodies: np.ndarray,
     valid: np.ndarray,
     wall_start: np.ndarray,
     wall_along: np.ndarray,
@@ -42,13 +47,15 @@ def _kernel(
     """Accelerations into ``out`` (complex ``[N]``); arguments as in ``SocialForceModel``.
 
     With ``params[P_HORIZON] > 0`` it writes instead the velocity after that horizon, capped at
-    ``max_speeds``; with ``params[P_FORCE_SCALE] > 0`` as well, the force
+    ``max_speeds`` and turn-rate limited; with ``params[P_FORCE_SCALE] > 0`` as well, the force
     ``scale * (v_capped - v)`` [N] (scale = mass / horizon) that reaches it.
     """
     inv_tau, strength, inv_range = params[0], params[1], params[2]
     step_time, cos_fov, out_of_view = params[3], params[4], params[5]
     wall_strength, wall_inv_range, wall_thickness = params[6], params[7], params[8]
     horizon, cutoff, force_scale = params[9], params[10], params[11]
+    ttc_strength, ttc_inv_time, ttc_horizon = params[12], params[13], params[14]
+    ttc_max, turn_rate = params[15], params[16]
     for a in range(positions.shape[0]):
         px, py = positions[a].real, positions[a].imag
         tx, ty = targets[a].real - px, targets[a].imag - py
@@ -57,9 +64,25 @@ def _kernel(
         vx, vy = velocities[a].real, velocities[a].imag
         ax = (speeds[a] * ex - vx) * inv_tau
         ay = (speeds[a] * ey - vy) * inv_tau
+        kx, ky = 0.0, 0.0  # anticipatory (time-to-collision) acceleration
         for b in range(sources.shape[0]):
             if not valid[a, b]:
                 continue
+            if ttc_strength > 0.0:
+                wx, wy = sources[b].real - px, sources[b].imag - py
+                ux, uy = vx - source_velocities[b].real, vy - source_velocities[b].imag
+                qa = ux * ux + uy * uy
+                qb = wx * ux + wy * uy
+                qc = wx * wx + wy * wy - bodies[b] * bodies[b]
+                disc = qb * qb - qa * qc
+                if qc > 0.0 and qb > 0.0 and disc > 0.0 and qa > 1e-9:
+                    root = math.sqrt(disc)
+                    ttc = qc / (qb + root)
+                    if ttc < ttc_horizon:
+                        grad = ttc_strength * source_strength[b] * math.exp(-ttc * ttc_inv_time)
+                        grad *= (2.0 / ttc + ttc_inv_time) / (ttc * root)
+                        kx += grad * (ttc * ux - wx)
+                        ky += grad * (ttc * uy - wy)
             rx, ry = px - sources[b].real, py - sources[b].imag
             sx, sy = source_velocities[b].real * step_time, source_velocities[b].imag * step_time
             s_sq = sx * sx + sy * sy
@@ -86,6 +109,12 @@ def _kernel(
                 fy *= out_of_view
             ax += fx
             ay += fy
+        knorm = math.sqrt(kx * kx + ky * ky)
+        if knorm > ttc_max:
+            kx *= ttc_max / knorm
+            ky *= ttc_max / knorm
+        ax += kx
+        ay += ky
         for w in range(wall_start.shape[0]):
             rx, ry = px - wall_start[w].real, py - wall_start[w].imag
             lx, ly = wall_along[w].real, wall_along[w].imag
@@ -103,6 +132,16 @@ def _kernel(
                 scale = max_speeds[a] / speed
                 wx *= scale
                 wy *= scale
+            speed = math.sqrt(vx * vx + vy * vy)
+            if turn_rate > 0.0 and speed > 1e-6:
+                # split the change of velocity along and across the current heading
+                hx, hy = vx / speed, vy / speed
+                along = (wx - vx) * hx + (wy - vy) * hy
+                across = (wy - vy) * hx - (wx - vx) * hy
+                cap = turn_rate * max(speed, TURN_MIN_SPEED) * horizon
+                across = min(max(across, -cap), cap)
+                wx = vx + along * hx - across * hy
+                wy = vy + along * hy + across * hx
             if force_scale > 0.0:
                 out[a] = complex((wx - vx) * force_scale, (wy - vy) * force_scale)
             else:
@@ -123,8 +162,8 @@ def load_kernel() -> Callable[..., Any] | None:
         # Compile (or load from numba's disk cache) now, not in the middle of an episode.
         one, ones, pair = np.zeros(1, np.complex128), np.ones(1), np.zeros((1, 1), bool)
         # positions velocities targets speeds max_speeds sources source_vel strength contact
-        # valid wall_start wall_along wall_len_sq params out
-        args = (one, one, one, ones, ones, one, one, ones, ones, pair, one, one, ones)
+        # bodies valid wall_start wall_along wall_len_sq params out
+        args = (one, one, one, ones, ones, one, one, ones, ones, ones, pair, one, one, ones)
         compiled(*args, np.zeros(NUM_PARAMS), np.zeros(1, np.complex128))
     except Exception as error:  # a numba that cannot compile here: fall back to numpy
         warnings.warn(f"numba kernel unavailable ({error}); using numpy", stacklevel=2)

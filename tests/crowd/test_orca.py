@@ -87,9 +87,11 @@ def _human_contacts(config: dict, seeds: range, steps: int = 60) -> int:
 def test_pedestrians_avoid_each_other():
     crowd = {"num_humans": 10}
     orca = _human_contacts({**crowd, **ORCA}, range(3))
-    # ORCA keeps 10 people crossing one circle almost free of contacts; social force does not
+    # ORCA keeps 10 people crossing one circle almost free of contacts; HM95's social force
+    # (without anticipation) does not
     assert orca <= 3
-    assert orca < _human_contacts(crowd, range(3))
+    hm95 = {"pedestrian_strength": 2.1, "anticipation_strength": 0.0, "max_turn_rate": 0.0}
+    assert orca < _human_contacts({**crowd, "social_force": hm95}, range(3))
 
 
 def _robot_through_crowd(visible: bool) -> tuple[float, int, np.ndarray]:
@@ -174,7 +176,8 @@ def test_walls_are_rvo2_obstacles(scenario):
         wall_hits += sum(c.kind == "human-wall" for c in sim.step(np.zeros((1, 2))))
     positions = sim.humans.positions
     if scenario == "corridor":
-        assert np.abs(positions[:, 1]).max() < 2.0
+        between = np.abs(positions[:, 0]) <= 8.0  # walkers leave and enter at the open ends
+        assert np.abs(positions[between, 1]).max() < 2.0
     else:
         assert (np.sign(positions[:, 0]) != start_side).sum() >= 4  # through the door
         assert np.abs(positions).max() < 6.5

@@ -78,7 +78,8 @@ def test_numpy_and_numba_kernels_agree():
 
 
 def test_field_of_view_weakens_forces_from_behind():
-    config = SocialForceConfig(backend="numpy", use_body_radii=False)  # HM95's point pedestrians
+    # HM95's point pedestrians and potential strength
+    config = SocialForceConfig(backend="numpy", use_body_radii=False, pedestrian_strength=2.1)
     model = SocialForceModel(config, np.zeros((0, 2, 2)))
     model.set_pairs(np.array([[True]]))
     # pedestrian at 0 walking +x; a standing neighbour 1 m ahead or 1 m behind
@@ -193,7 +194,8 @@ def test_lookahead_matches_future_without_contacts():
         robot_starts=np.array([[0.0, 0.0]]),
         robot_goals=np.array([[0.0, 1.0]]),
     )
-    sim = CrowdSimulation({"new_goal_on_arrival": True})
+    # they turn at their goals instead of leaving the scene: the lookahead does not model exits
+    sim = CrowdSimulation({"new_goal_on_arrival": True, "reenter": False})
     sim.reset(np.random.default_rng(0), layout=layout)
     sim.step(np.array([[0.0, 0.1]]))
     predicted = sim.lookahead(12)
@@ -303,10 +305,12 @@ def test_corridor_walls_hold_everyone_inside():
     sim = CrowdSimulation({"scenario": "corridor", "num_humans": 16})
     sim.reset(np.random.default_rng(4))
     half_width = sim.config.layout.corridor_width / 2
+    half_length = sim.config.layout.corridor_length / 2
     for _ in range(100):
         sim.step(np.array([[0.8, 0.0]]))
-        inside = np.abs(sim.humans.positions[:, 1]) < half_width
-        assert inside.all()
+        positions = sim.humans.positions
+        between = np.abs(positions[:, 0]) <= half_length  # walkers leave and enter at the ends
+        assert (np.abs(positions[between, 1]) < half_width).all()
     assert len(sim.walls) == 2 and len(sim.walls[0]) == 2
 
 
