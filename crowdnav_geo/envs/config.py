@@ -32,6 +32,8 @@ PRED_FRAMES = 12
 MAX_PREFERRED_SPEED_MS = 10.0
 #: [m] largest robot or human radius (the observation's bound on it).
 MAX_RADIUS_M = 2.0
+#: [s] longest ``warmup_time`` (walked at every reset).
+MAX_WARMUP_S = 600.0
 
 
 @dataclass
@@ -174,6 +176,8 @@ class EnvConfig:
         check_number("dt", self.dt, gt=0.0, unit="s")
         check_number("time_limit", self.time_limit, gt=0.0, unit="s")
         check_number("goal_tolerance", self.goal_tolerance, gt=0.0, unit="m")
+        # every reset walks the crowd this long (a limit, so that a typo cannot hang a reset)
+        check_number("warmup_time", self.warmup_time, ge=0.0, le=MAX_WARMUP_S, unit="s")
         if self.trail_frames < 1:
             raise ConfigError(f"trail_frames must be >= 1, got {self.trail_frames}")
         if self.robot.preferred_speed > self.observation.max_speed:

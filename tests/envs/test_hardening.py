@@ -296,3 +296,11 @@ def test_a_binary_scenario_file_is_a_config_error_naming_it(tmp_path):
     path.write_bytes(b"\x89PNG\r\n\x1a\n\x00\xff")
     with pytest.raises(ConfigError, match=r"scene\.toml"):
         env_config_from_file(path)
+
+
+def test_warmup_time_is_bounded():
+    from crowdnav_geo.envs.config import MAX_WARMUP_S
+
+    with pytest.raises(ConfigError, match="warmup_time"):
+        make_env_config("circle_crossing", {"warmup_time": MAX_WARMUP_S + 0.4})
+    assert make_env_config("circle_crossing", {"warmup_time": 3.2}).warmup_time == 3.2

@@ -66,3 +66,19 @@ def test_a_robot_ending_on_the_time_limit_step_leaves_an_unambiguous_end():
     assert not infos["robot_0"]["episode_metrics"]["timeout"]
     assert infos["robot_0"]["is_success"] and not infos["robot_0"]["timeout"]
     assert infos["robot_1"]["episode_metrics"]["timeout"]
+
+
+def test_a_reset_parallel_env_copies_and_pickles():
+    import copy
+    import pickle
+
+    env = CrowdGeoParallelEnv(2, config=CONFIG)
+    env.reset(seed=0)
+    clones = [copy.deepcopy(env), pickle.loads(pickle.dumps(env))]
+    for _ in range(5):
+        actions = {agent: np.array([0.3, 0.7]) for agent in env.agents}
+        expected = env.step(actions)[0]
+        for clone in clones:
+            got = clone.step(actions)[0]
+            for agent, value in expected.items():
+                assert all(np.array_equal(value[k], got[agent][k]) for k in value)
