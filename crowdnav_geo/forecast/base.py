@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, TypeVar
@@ -206,6 +207,7 @@ def check_history(history: Any, mask: Any | None) -> tuple[np.ndarray, np.ndarra
     Raises:
         ValueError: wrong shapes, or NaN/inf in the history of a masked-in pedestrian.
     """
+    original = history
     history = np.asarray(history, dtype=np.float32)
     batched = history.ndim == 4
     if history.ndim == 3:
@@ -225,15 +227,18 @@ def check_history(history: Any, mask: Any | None) -> tuple[np.ndarray, np.ndarra
         if mask_array.shape != (batch, num_peds):
             expected = f"[{batch}, {num_peds}]" if batched else f"[{num_peds}]"
             raise ValueError(f"mask must have shape {expected}, got {np.shape(mask)}")
-    finite = np.isfinite(history).all(axis=(1, 3))
-    bad = mask_array & ~finite
-    if bad.any():
-        scene, ped = (int(i) for i in np.argwhere(bad)[0])
-        raise ValueError(
-            f"history holds NaN or inf for pedestrian slot {ped} of scene {scene} "
-            f"({int(bad.sum())} pedestrian(s) in all); fill missing frames (e.g. repeat the "
-            "first known position) or mask the pedestrian out"
-        )
+    if not math.isfinite(float(history.sum())):  # a NaN/inf somewhere (or an overflowing sum)
+        finite = np.isfinite(history).all(axis=(1, 3))
+        bad = mask_array & ~finite
+        if bad.any():
+            scene, ped = (int(i) for i in np.argwhere(bad)[0])
+            raise ValueError(
+                f"history holds NaN or inf for pedestrian slot {ped} of scene {scene} "
+                f"({int(bad.sum())} pedestrian(s) in all); fill missing frames (e.g. repeat the "
+                "first known position) or mask the pedestrian out"
+            )
+    if mask_array.all():  # nothing to zero; a copy, so a forecaster may work in place
+        return history.copy() if history is original else history, mask_array, batched
     history = np.where(mask_array[:, None, :, None], history, 0.0).astype(np.float32)
     return history, mask_array, batched
 

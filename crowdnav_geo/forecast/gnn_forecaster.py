@@ -14,6 +14,7 @@ The model is kept in eval mode and called under ``torch.inference_mode``.
 from __future__ import annotations
 
 import json
+import operator
 import os
 import warnings
 from importlib import resources
@@ -142,6 +143,9 @@ def gaussian_parameters(raw: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, 
     return raw[..., 0:2], torch.exp(raw[..., 2:4]), torch.tanh(raw[..., 4])
 
 
+_VERSION = operator.attrgetter("_version")  # a tensor's in-place modification counter
+
+
 class _FusedCache:
     """A fused copy of ``model`` and the in-place versions of the tensors it was built from."""
 
@@ -152,7 +156,7 @@ class _FusedCache:
         self.fused = FusedSTGCNN(model)
 
     def _version(self) -> int:
-        return sum(t._version for t in self.tensors)
+        return sum(map(_VERSION, self.tensors))
 
     def stale(self) -> bool:
         """True once any weight or running statistic was modified in place (e.g. training)."""

@@ -38,12 +38,12 @@ def complete_inverse_graphs(history: np.ndarray, mask: np.ndarray | None = None)
     Returns:
         float32 [B, T, P, P] A_t, equal to ``build_graphs(history, mask, GraphConfig())``.
     """
-    positions = np.rint(history.astype(np.float64) * _SCALE)
-    positions /= _SCALE
-    steps = np.zeros_like(positions)
-    np.subtract(positions[:, 1:], positions[:, :-1], out=steps[:, 1:])
-    steps *= _SCALE
-    np.rint(steps, out=steps)
+    # Positions in units of 0.1 mm, rounded: P = rint(p * 1e4). ``build_graphs`` rounds the
+    # displacement P_t / 1e4 - P_{t-1} / 1e4 again, which gives exactly (P_t - P_{t-1}) / 1e4 (the
+    # difference of two integers is exact, and the float error before rounding is far below 0.5).
+    units = np.rint(history.astype(np.float64) * _SCALE)
+    steps = np.zeros_like(units)
+    np.subtract(units[:, 1:], units[:, :-1], out=steps[:, 1:])
     steps /= _SCALE
     x, y = steps[..., 0], steps[..., 1]  # [B, T, P]
     dx = x[..., :, None] - x[..., None, :]

@@ -89,3 +89,14 @@ def test_forecast_from_gaussians_equals_the_covariance_route() -> None:
     np.testing.assert_array_equal(lean.sigma[..., 0], np.sqrt(cov[..., 0, 0]))
     assert np.all(lean.mean[1, :, 1] == 0) and np.all(lean.cov[1, :, 4] == 0)
     assert lean.cov is lean.cov  # derived once
+
+
+def test_numpy_graph_is_exact_far_from_the_origin() -> None:
+    # positions up to ~1e4 m with all float32 digits: the rounded displacements still agree
+    rng = np.random.default_rng(7)
+    history = (rng.uniform(-1e4, 1e4, (2, 1, 12, 2)) + rng.normal(0, 0.5, (2, 8, 12, 2))).astype(
+        np.float32
+    )
+    mask = np.ones((2, 12), dtype=bool)
+    reference = build_graphs(torch.from_numpy(history), torch.from_numpy(mask), GraphConfig())
+    np.testing.assert_array_equal(complete_inverse_graphs(history, mask), reference.numpy())
