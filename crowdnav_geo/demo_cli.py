@@ -22,7 +22,12 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         help="run CrowdGeo-v0 episodes with a prediction-aware planner; print metrics, save a GIF",
         description=plain_text(__doc__),
     )
-    parser.add_argument("--env", default="CrowdGeo-v0", help="environment id (crowdgeo env list)")
+    parser.add_argument(
+        "--env", default=None, help="environment id (default: CrowdGeo-v0, or the agent's)"
+    )
+    parser.add_argument(
+        "--agent", default=None, help="run a trained agent (name under agents/, or its folder)"
+    )
     parser.add_argument("--episodes", type=int, default=3, help="episodes per forecaster")
     parser.add_argument("--seed", type=int, default=0, help="seed of the first episode")
     parser.add_argument(
@@ -55,6 +60,17 @@ def run(args: argparse.Namespace) -> int:
     if gif:  # fail before the episodes, not after them
         Path(gif).resolve().parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
+    if args.agent is not None:
+        from crowdnav_geo.policies.evaluation import agent_demo
+
+        env_id, rows = agent_demo(args.agent, args.env, args.episodes, args.seed, config, gif)
+        print(f"{env_id}: {args.episodes} episode(s), seeds from {args.seed}")
+        print(metrics_table(rows))
+        print(TABLE_LEGEND)
+        if gif:
+            print(f"wrote {gif}")
+        return 0
+    args.env = args.env or "CrowdGeo-v0"
     rows = compare_forecasters(
         args.env,
         [n.strip() for n in args.forecasters.split(",") if n.strip()],

@@ -66,6 +66,50 @@ def evaluate_planner(
     return aggregate_episodes(summaries), summaries
 
 
+def agent_demo(
+    agent: str,
+    env_id: str | None,
+    episodes: int,
+    seed: int,
+    config: Mapping[str, Any] | None = None,
+    gif: str | None = None,
+) -> tuple[str, dict[str, dict[str, float]]]:
+    """Run a trained agent for ``episodes`` episodes; optionally save the first as a GIF.
+
+    Args:
+        agent: Agent name under ``agents/`` or its folder.
+        env_id: Env id (None: the card's).
+        episodes: Episodes, seeds ``seed, seed + 1, ...``.
+        seed: First seed.
+        config: EnvConfig overrides on top of the card's.
+        gif: Path of a GIF of the first episode (None: no rendering).
+
+    Returns:
+        ``(env_id, {agent name: aggregated metrics})``.
+
+    Raises:
+        ConfigError: No such agent. CheckpointError: a corrupt or mismatching one.
+    """
+    from crowdnav_geo.policies.training import agent_policy, find_agent, read_card
+    from crowdnav_geo.rendering import save_gif
+
+    folder = find_agent(agent)
+    if folder is None:
+        raise ConfigError(f"no agent {agent!r}: not a folder, nor a name under agents/")
+    env_id = env_id or str(read_card(folder)["env_id"])
+    act, card = agent_policy(folder, env_id, config)
+    overrides = {**card.get("config", {}), **dict(config or {})}
+    env = gym.make(env_id, config=overrides, render_mode="rgb_array" if gif else None)
+    summaries = []
+    for episode in range(episodes):
+        frames: list[np.ndarray] | None = [] if gif and episode == 0 else None
+        summaries.append(run_episode(env, act, seed=seed + episode, frames=frames))
+        if frames and gif is not None:
+            save_gif(gif, frames, fps=int(env.metadata.get("render_fps", 10)))
+    env.close()
+    return env_id, {folder.name: aggregate_episodes(summaries)}
+
+
 def compare_forecasters(
     env_id: str,
     forecasters: list[str],

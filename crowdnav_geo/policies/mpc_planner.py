@@ -52,9 +52,9 @@ class MpcPlannerConfig:
     horizon_frames: int = 8  # forecast frames planned over (0.4 s each)
     substeps: int = 2  # collision checks per frame
     knots: int = 4  # velocities per sequence, each held horizon / knots
-    num_samples: int = 96  # perturbed copies of the previous best sequence
-    noise: float = 0.3  # std of a perturbation, in units of the preferred speed
-    forecast_samples: int = 24  # draws of each human's position per check time
+    num_samples: int = 32  # perturbed copies of the previous best sequence
+    noise: float = 0.15  # std of a perturbation, in units of the preferred speed
+    forecast_samples: int = 12  # draws of each human's position per check time
     collision_weight: float = 60.0
     comfort_weight: float = 10.0
     comfort_distance: float = 0.3  # [m] desired clearance between the discs

@@ -1,0 +1,110 @@
+"""PPO rollout collection with the GNN forecaster at 20 humans: batched forecasts vs SB3's own.
+
+Both sides collect PPO rollouts (``collect_rollouts`` only, no gradient updates; the attention
+extractor that ``crowdgeo policy train`` uses; CPU, 1 torch thread) from ``--n-envs`` copies of
+``--env`` (default ``CrowdGeo-CrowdNavPP-v0``: 20 ORCA humans, 0.25 s steps, GNN forecasts every
+0.4 s): once through SB3's ``DummyVecEnv`` (one forecaster forward pass per sub-env) and once
+through ``BatchedForecastDummyVecEnv`` (one per step for all sub-envs), in the same process, one
+after the other, on the same seeds. Reported: env steps per second summed over the sub-envs, and
+the ratio.
+
+Run: ``python benchmarks/policy_collect_speed.py`` (a minute or two). Prints a markdown table and
+writes ``policy_collect_speed.json`` into ``--out`` (``--out docs/results`` to refresh the docs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from typing import Any
+
+import gymnasium as gym
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import CallbackList
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+import crowdnav_geo
+from crowdnav_geo.envs.sb3_vec_env import BatchedForecastDummyVecEnv
+from crowdnav_geo.io import atomic_write_json
+from crowdnav_geo.policies.extractors import CrowdAttentionExtractor
+from crowdnav_geo.scripting import command_line, output_folder, run_script, script_parser
+
+
+def collect_rate(venv: Any, rollouts: int, n_steps: int) -> float:
+    """Env steps/s of ``rollouts`` PPO rollout collections of ``n_steps`` per sub-env."""
+    model = PPO(
+        "MultiInputPolicy",
+        venv,
+        n_steps=n_steps,
+        seed=0,
+        device="cpu",
+        policy_kwargs={"features_extractor_class": CrowdAttentionExtractor},
+    )
+    model._setup_learn(total_timesteps=10**9, callback=None)  # builds _last_obs (a reset)
+    callback = CallbackList([])
+    callback.init_callback(model)
+    model.collect_rollouts(venv, callback, model.rollout_buffer, n_steps)  # warm-up
+    start = time.perf_counter()
+    for _ in range(rollouts):
+        model.collect_rollouts(venv, callback, model.rollout_buffer, n_steps)
+    elapsed = time.perf_counter() - start
+    venv.close()
+    return rollouts * n_steps * venv.num_envs / elapsed
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The script's options."""
+    parser = script_parser(__doc__, out=True)
+    parser.add_argument("--env", default="CrowdGeo-CrowdNavPP-v0", help="environment id")
+    parser.add_argument("--forecaster", default="gnn", help="forecaster in the loop")
+    parser.add_argument("--n-envs", type=int, default=8, help="sub-envs of both vector envs")
+    parser.add_argument("--n-steps", type=int, default=128, help="rollout length per sub-env")
+    parser.add_argument("--rollouts", type=int, default=4, help="timed rollouts per side")
+    return parser
+
+
+def main() -> None:
+    args = build_parser().parse_args()
+    out = output_folder(args.out) / "policy_collect_speed.json"
+    torch.set_num_threads(1)
+    config = {"forecast": {"name": args.forecaster}}
+    n = args.n_envs
+    plain = DummyVecEnv([lambda: gym.make(args.env, config=config) for _ in range(n)])
+    plain.seed(0)
+    batched = BatchedForecastDummyVecEnv(n, env_id=args.env, config=config)
+    batched.seed(0)
+    rows = [
+        ("SB3 DummyVecEnv", collect_rate(plain, args.rollouts, args.n_steps)),
+        ("BatchedForecastDummyVecEnv", collect_rate(batched, args.rollouts, args.n_steps)),
+    ]
+    ratio = rows[1][1] / rows[0][1]
+    print(f"| PPO collection, {n} x {args.env} ({args.forecaster}) | env steps/s |")
+    print("|---|---|")
+    for name, rate in rows:
+        print(f"| {name} | {rate:,.0f} |")
+    print(f"| ratio (batched / DummyVecEnv) | {ratio:.2f} |")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    atomic_write_json(
+        out,
+        {
+            "benchmark": "policy_collect_speed",
+            "command": command_line("benchmarks/policy_collect_speed.py"),
+            "env_id": args.env,
+            "forecaster": args.forecaster,
+            "n_envs": n,
+            "steps_per_rollout": args.n_steps,
+            "rollouts": args.rollouts,
+            "cpu_count": os.cpu_count(),
+            "load_average_1min": load,
+            "crowdnav_geo": crowdnav_geo.__version__,
+            "results": [{"vec_env": name, "steps_per_s": rate} for name, rate in rows],
+            "ratio": ratio,
+        },
+    )
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    run_script(main)

@@ -1,0 +1,329 @@
+"""The navigation study: every planner (and shipped agent) x forecaster on the anchors' protocols.
+
+``python -m crowdnav_geo.policies.study [--episodes 500] [--only KEY ...] [--report-only]`` runs
+the cells that are not finished, in priority order, one process, and regenerates
+``docs/results/navigation.md`` and ``navigation.png`` from every cell result present. Each cell
+(``<column>__<policy>__<forecaster>``) keeps its per-episode summaries in
+``docs/results/navigation/<cell>.json``, rewritten atomically every ``--chunk`` episodes, so an
+interrupted run resumes where it stopped and a later run with more ``--episodes`` extends it.
+Episodes of every cell use the same seeds, 10000, 10001, ... (the protocols' fixed test sets).
+
+Planners that ignore forecasts (``goal``, ``orca``, ``social_force``) act identically whatever the
+forecaster, so they run once, with ``none``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from crowdnav_geo.envs.metrics import aggregate_episodes, json_ready
+from crowdnav_geo.io import atomic_write_json, atomic_write_text
+from crowdnav_geo.policies.evaluation import (
+    evaluate_policy,
+    format_cell,
+    with_intervals,
+)
+
+RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results"
+CELL_DIR = RESULTS / "navigation"
+FIRST_SEED = 10_000
+#: column name -> env id
+COLUMNS = {
+    "CrowdNav": "CrowdGeo-CrowdNav-v0",
+    "CrowdNav++": "CrowdGeo-CrowdNavPP-v0",
+    "Replay zara1": "CrowdGeo-Replay-v0",
+}
+FORECASTERS = ("none", "constant_velocity", "gnn", "oracle")
+FORECAST_PLANNERS = ("predictive", "mpc")
+REACTIVE_PLANNERS = ("orca", "social_force", "goal")
+
+#: The anchors' published test results (500 episodes each), with their sources.
+ANCHORS = [
+    (
+        "CrowdNav",
+        "SARL (CrowdNav)",
+        "0.99 success, 0.01 collision, 10.55 s (invisible robot, 5 ORCA humans)",
+        "Chen et al., ICRA 2019, arXiv:1809.08835, Table I",
+    ),
+    (
+        "CrowdNav",
+        "ORCA as the robot (CrowdNav)",
+        "0.43 success, 0.57 collision, 10.86 s",
+        "Chen et al., ICRA 2019, arXiv:1809.08835, Table I",
+    ),
+    (
+        "CrowdNav++",
+        "GST predictor + attention graph (CrowdNav++), humans not randomised",
+        "0.92 success, 0.07 collision, 0.00 timeout, 15.42 s, intrusion 4.23 %",
+        "Shuijing725/CrowdNav_Prediction_AttnGraph trained_models/GST_predictor_non_rand/test/"
+        "test_41200.pt.log (commit c24d1ed)",
+    ),
+    (
+        "CrowdNav++",
+        "GST predictor + attention graph (CrowdNav++), humans randomised",
+        "0.88 success, 0.12 collision, 0.00 timeout, 14.14 s, intrusion 8.35 %",
+        "same repository, trained_models/GST_predictor_rand/test/test_41665.pt.log (c24d1ed)",
+    ),
+    (
+        "CrowdNav++",
+        "ORCA as the robot (CrowdNav++), humans randomised",
+        "0.69 success, 0.29 collision, 0.02 timeout, 14.77 s, intrusion 19.61 %",
+        "same repository, trained_models/ORCA_no_rand/test/test_00000.pt.log (commit 5b9760a)",
+    ),
+]
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One study cell: a policy with a forecaster on a column's env id."""
+
+    column: str
+    policy: str  # a planner name or an agent folder name under agents/
+    forecaster: str
+    agent: bool = False
+
+    @property
+    def key(self) -> str:
+        """File-name key ``<env id>__<policy>__<forecaster>``."""
+        return f"{COLUMNS[self.column]}__{self.policy}__{self.forecaster}"
+
+    @property
+    def label(self) -> str:
+        """Row label."""
+        return f"{self.policy} + {self.forecaster}"
+
+
+def shipped_agents() -> list[tuple[str, str, str]]:
+    """(folder name, env id, forecaster) of every agent card under agents/ on a study column."""
+    from crowdnav_geo.policies.training import AGENTS_DIR
+
+    found = []
+    for card_path in sorted(AGENTS_DIR.glob("*/card.json")):
+        card = json.loads(card_path.read_text(encoding="utf-8"))
+        if card.get("env_id") in COLUMNS.values() and card.get("forecaster"):
+            found.append((card_path.parent.name, card["env_id"], card["forecaster"]))
+    return found
+
+
+def all_cells() -> list[Cell]:
+    """Every cell, in the order they run: cheap and decisive ones first.
+
+    The two protocols' reactive planners and their gnn/none rows, then the oracle and
+    constant-velocity rows, then the replay column; shipped agents before all of them.
+    """
+    protocols = ("CrowdNav++", "CrowdNav")
+    cells = [Cell(c, p, "none") for c in protocols for p in REACTIVE_PLANNERS]
+    for column in protocols:
+        for forecaster in ("gnn", "none"):
+            cells += [Cell(column, planner, forecaster) for planner in FORECAST_PLANNERS]
+    for column in protocols:
+        for forecaster in ("oracle", "constant_velocity"):
+            cells += [Cell(column, planner, forecaster) for planner in FORECAST_PLANNERS]
+    replay = "Replay zara1"
+    cells += [Cell(replay, p, "none") for p in REACTIVE_PLANNERS]
+    cells += [Cell(replay, p, f) for f in FORECASTERS for p in FORECAST_PLANNERS]
+    agents = [
+        Cell(column, name, forecaster, agent=True)
+        for name, env_id, forecaster in shipped_agents()
+        for column, column_id in COLUMNS.items()
+        if column_id == env_id
+    ]
+    return agents + cells
+
+
+def load_cell(cell: Cell) -> dict[str, Any] | None:
+    """The stored result of ``cell``, or None."""
+    path = CELL_DIR / f"{cell.key}.json"
+    if not path.exists():
+        return None
+    data: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+    return data
+
+
+def run_cell(cell: Cell, episodes: int, chunk: int) -> dict[str, Any]:
+    """Run (or extend) ``cell`` to ``episodes`` episodes, saving after every ``chunk``."""
+    import torch
+
+    torch.set_num_threads(1)
+    stored = load_cell(cell) or {"per_episode": [], "seconds": 0.0}
+    per_episode: list[dict[str, Any]] = stored["per_episode"]
+    seconds = float(stored.get("seconds", 0.0))
+    while len(per_episode) < episodes:
+        count = min(chunk, episodes - len(per_episode))
+        start = time.perf_counter()
+        result = evaluate_policy(
+            cell.policy,
+            COLUMNS[cell.column],
+            episodes=count,
+            seed=FIRST_SEED + len(per_episode),
+            forecaster=cell.forecaster,
+        )
+        seconds += time.perf_counter() - start
+        per_episode += [json_ready(e) for e in result["per_episode"]]
+        stored = {
+            "column": cell.column,
+            "env_id": COLUMNS[cell.column],
+            "policy": cell.policy,
+            "agent": cell.agent,
+            "forecaster": cell.forecaster,
+            "first_seed": FIRST_SEED,
+            "episodes": len(per_episode),
+            "seconds": seconds,
+            "metrics": json_ready(with_intervals(aggregate_episodes(per_episode))),
+            "per_episode": per_episode,
+        }
+        atomic_write_json(CELL_DIR / f"{cell.key}.json", stored)
+        print(f"{cell.key}: {len(per_episode)}/{episodes} episodes ({seconds:.0f} s)", flush=True)
+    return stored
+
+
+REPORT_COLUMNS = (
+    ("success_rate", "Success [95 % CI]", "{:.3f}"),
+    ("collision_rate", "Collision [95 % CI]", "{:.3f}"),
+    ("timeout_rate", "Timeout [95 % CI]", "{:.3f}"),
+    ("nav_time", "Nav. time [s]", "{:.2f}"),
+    ("path_length", "Path [m]", "{:.2f}"),
+    ("discomfort_frequency", "Discomfort", "{:.3f}"),
+    ("intrusion_ratio", "Intrusion", "{:.3f}"),
+    ("forecast_ade", "ADE [m]", "{:.3f}"),
+    ("forecast_fde", "FDE [m]", "{:.3f}"),
+)
+
+
+def column_table(column: str, cells: Sequence[Cell]) -> list[str]:
+    """Markdown lines of one column's table (rows present only)."""
+    lines = [
+        "| Policy + forecaster | Episodes | " + " | ".join(t for _, t, _ in REPORT_COLUMNS) + " |",
+        "|---|---" + "|---" * len(REPORT_COLUMNS) + "|",
+    ]
+    missing = []
+    for cell in cells:
+        if cell.column != column:
+            continue
+        data = load_cell(cell)
+        if data is None:
+            missing.append(cell.label)
+            continue
+        metrics = data["metrics"]
+        row = [format_cell(metrics, key, fmt) for key, _, fmt in REPORT_COLUMNS]
+        lines.append(f"| {cell.label} | {data['episodes']} | " + " | ".join(row) + " |")
+    if missing:
+        lines += ["", "Not run: " + ", ".join(missing) + "."]
+    return lines
+
+
+def forecaster_plot(cells: Sequence[Cell], path: Path) -> bool:
+    """Bar chart of what each forecaster buys per forecast-using planner; False if no data."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = (
+        ("success_rate", "success"),
+        ("collision_rate", "collision"),
+        ("intrusion_ratio", "intrusion"),
+        ("nav_time", "nav. time [s]"),
+    )
+    rows = []
+    for column in COLUMNS:
+        for planner in FORECAST_PLANNERS:
+            values = {}
+            for forecaster in FORECASTERS:
+                data = load_cell(Cell(column, planner, forecaster))
+                if data is not None:
+                    values[forecaster] = data["metrics"]
+            if len(values) > 1:
+                rows.append((f"{planner}, {column}", values))
+    if not rows:
+        return False
+    figure, axes = plt.subplots(len(rows), len(keys), figsize=(12, 2.4 * len(rows)), squeeze=False)
+    for r, (title, values) in enumerate(rows):
+        names = [f for f in FORECASTERS if f in values]
+        for c, (key, label) in enumerate(keys):
+            ax = axes[r][c]
+            heights = [values[n].get(key) for n in names]
+            heights = [math.nan if h is None else h for h in heights]
+            ax.bar(range(len(names)), heights, color="tab:blue")
+            if key in ("success_rate", "collision_rate"):
+                ci = [values[n].get(key.replace("_rate", "_ci")) for n in names]
+                low = [h - lo for h, (lo, _) in zip(heights, ci, strict=True)]
+                high = [hi - h for h, (_, hi) in zip(heights, ci, strict=True)]
+                ax.errorbar(range(len(names)), heights, yerr=[low, high], fmt="none", c="k")
+            ax.set_xticks(range(len(names)), [n.replace("constant_velocity", "cv") for n in names])
+            ax.set_title(f"{title}: {label}", fontsize=8)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return True
+
+
+def write_report(cells: Sequence[Cell]) -> Path:
+    """Regenerate ``docs/results/navigation.md`` (and the plot) from the stored cells."""
+    from crowdnav_geo import registration
+
+    lines = [
+        "# Navigation on the anchors' protocols",
+        "",
+        "Regenerate (resumes; cells already at the requested episode count are skipped): "
+        "`python -m crowdnav_geo.policies.study --episodes 500`. One JSON per cell in "
+        "`docs/results/navigation/`. Every cell runs the same test seeds, 10000 onwards; rates "
+        "carry 95 % Wilson intervals; nav. time and path length are over successful episodes; "
+        "discomfort is the share of steps closer than 0.2 m to a human; intrusion the share of "
+        "steps inside a human's forecast disc (forecast ``none``: never), the CrowdNav++ metric "
+        "with our 4.8 s forecasts; ADE/FDE score the forecasts online (``none``: n/a). "
+        "Planners that ignore forecasts (orca, social_force, goal) run once, with ``none``.",
+        "",
+    ]
+    for column, env_id in COLUMNS.items():
+        lines += [f"## {column} (`{env_id}`)", ""]
+        lines += column_table(column, cells)
+        lines.append("")
+        anchors = [a for a in ANCHORS if a[0] == column]
+        if anchors:
+            lines += ["Published by the anchor (its own simulator):", ""]
+            lines += [f"- {name}: {figures} ({source})" for _, name, figures, source in anchors]
+            lines.append("")
+    doc = registration.__doc__ or ""
+    differences = doc[doc.index("Both keep the forecaster frame") :].strip()
+    lines += ["## Protocols and the differences that remain", "", differences, ""]
+    if forecaster_plot(cells, RESULTS / "navigation.png"):
+        lines += ["## What each forecaster buys", "", "![forecasters](navigation.png)", ""]
+    path = RESULTS / "navigation.md"
+    atomic_write_text(path, "\n".join(lines) + "\n")
+    return path
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the unfinished cells, then write the report."""
+    import crowdnav_geo  # noqa: F401
+
+    parser = argparse.ArgumentParser(description="Run the navigation study (resumable).")
+    parser.add_argument("--episodes", type=int, default=500, help="episodes per cell")
+    parser.add_argument("--chunk", type=int, default=25, help="episodes between saves")
+    parser.add_argument("--only", nargs="*", default=None, help="cell keys (prefix match)")
+    parser.add_argument("--report-only", action="store_true", help="only rewrite the report")
+    args = parser.parse_args(argv)
+    cells = all_cells()
+    if not args.report_only:
+        for cell in cells:
+            if args.only is not None and not any(cell.key.startswith(p) for p in args.only):
+                continue
+            stored = load_cell(cell)
+            if stored is not None and stored["episodes"] >= args.episodes:
+                continue
+            run_cell(cell, args.episodes, args.chunk)
+            write_report(cells)
+    print(f"wrote {write_report(cells)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
