@@ -252,3 +252,12 @@ def test_test_split_ade_does_not_depend_on_graph_precision(
         np.testing.assert_allclose(
             results["float32"], results["float64 decimals"], atol=1e-3, err_msg=graph.graph
         )
+
+
+def test_first_step_has_edges_only_for_kernels_on_positions() -> None:
+    positions, mask = batch_of([("r", random_scene(np.random.default_rng(4), 4), 4)])
+    off_diagonal = 1 - torch.eye(4, dtype=torch.float32)
+    on_steps = build_graphs(positions.float(), mask, GraphConfig())[0, 0]
+    on_positions = build_graphs(positions.float(), mask, GraphConfig(kernel_on="positions"))[0, 0]
+    assert float(on_steps.abs().max()) == 0.0  # K = 0 -> A = 0 at t = 0
+    assert bool(((on_positions.abs() > 0) | (off_diagonal == 0)).all())  # every pair: an edge
