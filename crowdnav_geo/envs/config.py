@@ -135,9 +135,10 @@ class ForecastConfig:
     name: str = "gnn"  # "gnn", "constant_velocity", "linear", "oracle" or "none"
     num_samples: int = 0  # > 0: also score best-of-K ADE/FDE with K samples (GNN only)
     checkpoint: str | None = None  # gnn only: a weight file instead of the shipped deploy weights
-    # frames before a pedestrian was first seen: "repeat" its first position (a standing start)
-    # or "extrapolate" its first observed velocity backwards
-    history_fill: Literal["repeat", "extrapolate"] = "repeat"
+    # frames before a pedestrian was first seen (it entered mid-episode): "extrapolate" its first
+    # observed velocity backwards, "extrapolate_mean" its mean one, or "repeat" its first position
+    # (a standing start); docs/results/history_fill.md compares them
+    history_fill: Literal["extrapolate", "extrapolate_mean", "repeat"] = "extrapolate"
 
     def __post_init__(self) -> None:
         if self.num_samples < 0:

@@ -12,6 +12,7 @@ import numpy as np
 from crowdnav_geo.config import config_to_dict
 from crowdnav_geo.envs.action import make_action_type
 from crowdnav_geo.envs.config import (
+    OBS_FRAMES,
     PRED_FRAMES,
     EnvConfig,
     crowd_config,
@@ -27,7 +28,7 @@ from crowdnav_geo.envs.forecasting import (
     predict_batch,
 )
 from crowdnav_geo.envs.guards import check_forecast, check_observation
-from crowdnav_geo.envs.metrics import EpisodeMetrics
+from crowdnav_geo.envs.metrics import EpisodeMetrics, frames_seen
 from crowdnav_geo.envs.observation import Observation, make_observation_type
 from crowdnav_geo.envs.reward import reward_terms, total_reward
 from crowdnav_geo.envs.state import CrowdState
@@ -58,9 +59,11 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
     ``forecast_mask`` [K] (``unflatten`` gives [K, 6] and [K, 12, 5] views), with K =
     ``observation.max_humans`` (10) nearest humans by clearance, nearest first, zero-padded.
     Positions are relative to the robot, in world axes. Forecasts come from the simulation's
-    ring buffer of the last 8 frames (0.4 s apart); a pedestrian seen for fewer than 8 frames has
-    the missing ones filled with its first known position (so forecasts made in the first 3.2 s
-    of an episode see a standing start unless ``warmup_time`` is set). Forecasters by name
+    ring buffer of the last 8 frames (0.4 s apart). Every episode starts with a past: replay
+    with the recording's frames before the start, simulated crowds after walking
+    ``crowd.burn_in`` seconds (3.2 s by default, the robot absent). A pedestrian seen for fewer
+    than 8 frames (it entered mid-episode) has the missing ones filled as ``forecast.history_fill``
+    says (``extrapolate``: its first observed velocity backwards). Forecasters by name
     (``forecast.name``): ``gnn`` (shipped deploy weights), ``constant_velocity``, ``linear``,
     ``oracle`` (look-ahead copy of the simulation; the recording in replay) and ``none``.
     The corridor and doorway ids use ``crowd_walls``, which adds the nearest wall segments.
@@ -345,7 +348,8 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
     def _apply_forecast(self, forecast: HumanForecast) -> None:
         check_forecast(forecast, step=self._steps, forecaster=self.config.forecast.name)
         self._forecast = forecast
-        self._metrics.record_forecast(forecast)
+        seen = frames_seen(self.sim.history.last(OBS_FRAMES)[1])
+        self._metrics.record_forecast(forecast, seen)
 
     def _state_or_fail(self) -> CrowdState:
         if self._state is None:

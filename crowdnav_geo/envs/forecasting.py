@@ -1,9 +1,12 @@
 """Forecasters as the environment sees them: history in, 12 future frames out.
 
 The environment asks for a forecast once per forecaster frame (0.4 s) from the simulation's ring
-buffer of the last 8 frames. A pedestrian with fewer than 8 frames of history (it just entered) has
-its missing frames filled by repeating its first known position, and a gap inside the window by
-repeating the last known one; pedestrians absent at the current frame are not forecast.
+buffer of the last 8 frames. Episodes start with a past (see
+:meth:`crowdnav_geo.crowd.CrowdSimulation.reset`), so only a pedestrian that entered mid-episode
+has fewer than 8 frames of history; its missing frames are filled as ``forecast.history_fill``
+says (:func:`fill_history`: by default its first observed velocity, extrapolated backwards), and
+a gap inside the window repeats the last known position; pedestrians absent at the current frame
+are not forecast.
 
 Names (:data:`ENV_FORECASTERS` plus everything :func:`crowdnav_geo.forecast.make_forecaster` knows):
 
@@ -78,45 +81,84 @@ class BatchForecaster(Protocol):
         ...
 
 
+#: ``forecast.history_fill`` modes, see :func:`fill_history`.
+HISTORY_FILLS = ("extrapolate", "extrapolate_mean", "repeat")
+
+
+def current_presence(present: np.ndarray) -> np.ndarray:
+    """Keep only each pedestrian's latest unbroken run of frames.
+
+    A pedestrian that left and re-entered (a gap in ``present``) starts a new walk, often far
+    from where it left, so the frames before the gap are not its history.
+
+    Args:
+        present: bool [T, H], oldest frame first.
+
+    Returns:
+        bool [T, H]: ``present`` with every frame before a slot's last absence cleared.
+    """
+    present = np.asarray(present, dtype=bool)
+    if present.all():
+        return present
+    frame_index = np.arange(present.shape[0])[:, None]
+    last_absent = np.where(present, -1, frame_index).max(axis=0)  # [H]; -1: never absent
+    return present & (frame_index > last_absent[None, :])
+
+
 def fill_history(
-    positions: np.ndarray, present: np.ndarray, mode: str = "repeat"
+    positions: np.ndarray, present: np.ndarray, mode: str = "extrapolate"
 ) -> tuple[np.ndarray, np.ndarray]:
     """Fill the frames in which a pedestrian was absent, so every slot has 8 positions.
 
     Args:
         positions: [8, H, 2] absolute positions [m], oldest first (values where absent are ignored).
         present: bool [8, H].
-        mode: ``"repeat"`` (default): frames before a pedestrian's first known one repeat that
-            position (a standing start). ``"extrapolate"``: they continue its first observed
-            velocity backwards (from its first two known frames), as if it had walked in.
+        mode: How the frames before a pedestrian's first known one are filled.
+            ``"extrapolate"`` (default): they continue its first observed velocity (its first two
+            known frames) backwards, as if it had walked in. ``"extrapolate_mean"``: the same with
+            its mean velocity over every known frame (first to last). ``"repeat"``: they repeat its
+            first position (a standing start). With one known frame all three repeat it.
 
     Returns:
-        filled: float64 [8, H, 2]; leading frames filled as ``mode`` says, later gaps repeat the
-            last known position; slots absent in all 8 frames are zero.
+        filled: float64 [8, H, 2]; frames before the pedestrian's current walk filled as ``mode``
+            says (a gap ends a walk: the frames before it are dropped, see
+            :func:`current_presence`); slots absent in all 8 frames are zero.
         mask: bool [H], pedestrians present at the current (last) frame.
+
+    Raises:
+        ConfigError: An unknown ``mode``.
     """
+    if mode not in HISTORY_FILLS:
+        raise ConfigError(
+            f"forecast.history_fill: {mode!r} is not one of {', '.join(map(repr, HISTORY_FILLS))}"
+        )
     frames, humans = present.shape
     if present.all():  # the common case: nothing to fill
         return positions.astype(np.float64, copy=False), present[-1].copy()
+    mask = present[-1].copy()
+    present = np.where(mask[None, :], current_presence(present), present)
     frame_index = np.arange(frames)[:, None]
     last_seen = np.maximum.accumulate(np.where(present, frame_index, -1), axis=0)
     first_seen = np.argmax(present, axis=0)
     source = np.where(last_seen < 0, first_seen[None, :], last_seen)
     filled = positions[source, np.arange(humans)[None, :]].astype(np.float64)
-    if mode == "extrapolate":
+    if mode != "repeat":
         columns = np.arange(humans)
-        second = np.minimum(first_seen + 1, frames - 1)
-        known_two = present[second, columns] & (second > first_seen)
+        if mode == "extrapolate":
+            other = np.minimum(first_seen + 1, frames - 1)
+            known = present[other, columns] & (other > first_seen)
+        else:  # the last known frame
+            other = last_seen[-1]
+            known = other > first_seen
+        span = np.maximum(other - first_seen, 1)[:, None]
         velocity = np.where(
-            known_two[:, None], positions[second, columns] - positions[first_seen, columns], 0.0
-        )  # [H, 2] per frame
+            known[:, None], (positions[other, columns] - positions[first_seen, columns]) / span, 0.0
+        )  # [H, 2] m per frame
         lead = np.clip(first_seen[None, :] - frame_index, 0, None)  # frames before the first
         filled -= lead[..., None] * velocity[None]
-    elif mode != "repeat":
-        raise ConfigError(f"forecast.history_fill: {mode!r} is not 'repeat' or 'extrapolate'")
     # slots never present in the window hold parked positions (possibly far away): zero them
     filled[:, ~present.any(axis=0)] = 0.0
-    return filled, present[-1].copy()
+    return filled, mask
 
 
 @functools.lru_cache(maxsize=8)

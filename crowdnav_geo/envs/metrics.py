@@ -7,6 +7,11 @@ ADE is the mean over the 12 frames of the Euclidean error [m], FDE the error at 
 both are averaged over every scored (forecast, pedestrian) pair. With sampling on, minADE/minFDE
 take the best of the K samples per pair (best-of-K, as in Social GAN). Forecasts whose horizon
 runs past the end of the episode are not scored.
+
+Every scored pair is also counted by the *frames of history seen*: in how many of the 8 observed
+frames the pedestrian was present when the forecast was made (1 = it had just appeared; the rest
+were filled, see :func:`crowdnav_geo.envs.forecasting.fill_history`). Episode summaries carry that
+split and :func:`split_by_frames_seen` pools it over episodes.
 """
 
 from __future__ import annotations
@@ -18,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from crowdnav_geo.envs.config import PRED_FRAMES
-from crowdnav_geo.envs.forecasting import HumanForecast
+from crowdnav_geo.envs.config import OBS_FRAMES, PRED_FRAMES
+from crowdnav_geo.envs.forecasting import HumanForecast, current_presence
 from crowdnav_geo.envs.state import CrowdState
 
 
@@ -39,7 +44,7 @@ class EpisodeMetrics:
         self.min_separation = math.inf
         self.discomfort_steps = 0
         self.intrusion_steps = 0
-        self._pending: deque[tuple[int, HumanForecast]] = deque()
+        self._pending: deque[tuple[int, HumanForecast, np.ndarray | None]] = deque()
         # ring buffers of the last 12 true frames; frame g (1-based) lives in slot (g - 1) % 12
         self._truth: np.ndarray | None = None  # [12, H, 2] m
         self._truth_present: np.ndarray | None = None  # bool [12, H]
@@ -51,6 +56,10 @@ class EpisodeMetrics:
         self._min_ade_sum = 0.0
         self._min_fde_sum = 0.0
         self._sampled_pairs = 0
+        # per frames of history seen k = 1..8 (index k): pairs, ADE and FDE sums [m]
+        self._seen_pairs = np.zeros(OBS_FRAMES + 1, dtype=np.int64)
+        self._seen_ade_sum = np.zeros(OBS_FRAMES + 1)
+        self._seen_fde_sum = np.zeros(OBS_FRAMES + 1)
 
     def record_step(self, previous: CrowdState, state: CrowdState, intruded: bool) -> None:
         """Add one control step that moved the robot from ``previous`` to ``state``."""
@@ -78,15 +87,21 @@ class EpisodeMetrics:
         self._truth_present[slot] = present
         self._frame += 1
         while self._pending and self._pending[0][0] + PRED_FRAMES <= self._frame:
-            made_at, forecast = self._pending.popleft()
-            self._score(forecast, made_at)
+            made_at, forecast, seen = self._pending.popleft()
+            self._score(forecast, made_at, seen)
 
-    def record_forecast(self, forecast: HumanForecast) -> None:
-        """Keep a forecast made at the current frame until its horizon has passed."""
+    def record_forecast(self, forecast: HumanForecast, seen: np.ndarray | None = None) -> None:
+        """Keep a forecast made at the current frame until its horizon has passed.
+
+        Args:
+            forecast: The forecast of every human slot.
+            seen: int [H] frames of history seen by each pedestrian (see :func:`frames_seen`);
+                None leaves the forecast out of the split by frames seen.
+        """
         if forecast.mask.any():
-            self._pending.append((self._frame, forecast))
+            self._pending.append((self._frame, forecast, seen))
 
-    def _score(self, forecast: HumanForecast, made_at: int) -> None:
+    def _score(self, forecast: HumanForecast, made_at: int, seen: np.ndarray | None) -> None:
         """Score a forecast made at frame ``made_at`` against frames made_at + 1 .. made_at + 12."""
         assert self._truth is not None and self._truth_present is not None
         slots = (made_at + np.arange(PRED_FRAMES)) % PRED_FRAMES
@@ -98,8 +113,14 @@ class EpisodeMetrics:
         errors = np.sqrt(np.einsum("kmi,kmi->km", gap, gap))  # [12, M]
         self.forecasts_scored += 1
         self.pairs_scored += int(valid.sum())
-        self._ade_sum += float(errors.mean(axis=0).sum())
-        self._fde_sum += float(errors[-1].sum())
+        ade, fde = errors.mean(axis=0), errors[-1]
+        self._ade_sum += float(ade.sum())
+        self._fde_sum += float(fde.sum())
+        if seen is not None:
+            k = np.clip(seen[valid], 0, OBS_FRAMES)
+            self._seen_pairs += np.bincount(k, minlength=OBS_FRAMES + 1)
+            self._seen_ade_sum += np.bincount(k, ade, minlength=OBS_FRAMES + 1)
+            self._seen_fde_sum += np.bincount(k, fde, minlength=OBS_FRAMES + 1)
         if forecast.samples is not None:
             sample_errors = np.linalg.norm(
                 forecast.samples[:, :, valid] - truth[None], axis=-1
@@ -163,7 +184,99 @@ class EpisodeMetrics:
             "forecast_min_fde": self._min_fde_sum / sampled if sampled else None,
             "forecasts_scored": self.forecasts_scored,
             "forecast_pairs_scored": self.pairs_scored,
+            **self._split_summary(),
         }
+
+    def _split_summary(self) -> dict[str, list[Any]]:
+        """Pairs and mean ADE/FDE [m] per frames of history seen 1..8 (None where no pair)."""
+        pairs = self._seen_pairs[1:]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ade = self._seen_ade_sum[1:] / pairs
+            fde = self._seen_fde_sum[1:] / pairs
+        return {
+            SPLIT_KEYS[0]: [int(n) for n in pairs],
+            SPLIT_KEYS[1]: [float(v) if n else None for v, n in zip(ade, pairs, strict=True)],
+            SPLIT_KEYS[2]: [float(v) if n else None for v, n in zip(fde, pairs, strict=True)],
+        }
+
+
+#: Keys of the split by frames of history seen in an episode summary: lists of 8 (index k - 1).
+SPLIT_KEYS = (
+    "forecast_pairs_by_frames_seen",
+    "forecast_ade_by_frames_seen",
+    "forecast_fde_by_frames_seen",
+)
+
+
+def frames_seen(present: np.ndarray) -> np.ndarray:
+    """Frames of history seen: int [H], the frames of each one's current walk in ``present``.
+
+    ``present`` is bool [T, H]; frames before a pedestrian's last absence do not count (it left
+    and re-entered, see :func:`~crowdnav_geo.envs.forecasting.current_presence`).
+    """
+    return current_presence(present).sum(axis=0)
+
+
+def split_by_frames_seen(episodes: Iterable[Mapping[str, Any]]) -> dict[int, dict[str, float]]:
+    """Online mean-forecast ADE/FDE split by frames of history seen, pooled over episodes.
+
+    Args:
+        episodes: Episode summaries (``info["episode_metrics"]``, see
+            :meth:`EpisodeMetrics.summary`).
+
+    Returns:
+        ``{k: {"pairs": n, "ade": m, "fde": m}}`` for k = 1..8 frames seen, plus ``0`` for all
+        of them together; ADE/FDE are pair-weighted (NaN where no pair was scored).
+    """
+    pairs = np.zeros(OBS_FRAMES)
+    ade_sum, fde_sum = np.zeros(OBS_FRAMES), np.zeros(OBS_FRAMES)
+    for episode in episodes:
+        n = np.asarray(episode[SPLIT_KEYS[0]], dtype=np.float64)
+        ade = np.array([0.0 if v is None else v for v in episode[SPLIT_KEYS[1]]])
+        fde = np.array([0.0 if v is None else v for v in episode[SPLIT_KEYS[2]]])
+        pairs += n
+        ade_sum += n * ade
+        fde_sum += n * fde
+    split: dict[int, dict[str, float]] = {}
+    for k, (n, a, f) in enumerate(
+        [(pairs.sum(), ade_sum.sum(), fde_sum.sum()), *zip(pairs, ade_sum, fde_sum, strict=True)]
+    ):
+        split[k] = {
+            "pairs": float(n),
+            "ade": float(a / n) if n else math.nan,
+            "fde": float(f / n) if n else math.nan,
+        }
+    return split
+
+
+def frames_seen_table(rows: Mapping[str, Mapping[int, Mapping[str, float]]]) -> str:
+    """A markdown table of :func:`split_by_frames_seen` results, one row per label.
+
+    Each cell is ``ADE / FDE`` [m]. A last row gives the scored pairs per column (and their share)
+    when every row scored the same pairs; otherwise each row is followed by its own pairs row.
+    """
+    columns = [*range(1, OBS_FRAMES + 1), 0]
+    names = [f"{k} frame{'s' if k > 1 else ''}" for k in columns[:-1]]
+    lines = ["| Method | " + " | ".join([*names, "All"]) + " |", "|---" * (len(columns) + 1) + "|"]
+
+    def cell(values: Mapping[str, float]) -> str:
+        return f"{values['ade']:.3f} / {values['fde']:.3f}" if values["pairs"] else "n/a"
+
+    def pairs_row(label: str, split: Mapping[int, Mapping[str, float]]) -> str:
+        total = split[0]["pairs"] or 1.0
+        shares = [
+            f"{split[k]['pairs']:.0f} ({100 * split[k]['pairs'] / total:.1f} %)" for k in columns
+        ]
+        return f"| {label} | " + " | ".join(shares) + " |"
+
+    counts = {tuple(split[k]["pairs"] for k in columns) for split in rows.values()}
+    for label, split in rows.items():
+        lines.append(f"| {label} | " + " | ".join(cell(split[k]) for k in columns) + " |")
+        if len(counts) > 1:
+            lines.append(pairs_row(f"pairs ({label})", split))
+    if len(counts) == 1:
+        lines.append(pairs_row("pairs", next(iter(rows.values()))))
+    return "\n".join(lines)
 
 
 def aggregate_episodes(episodes: Iterable[Mapping[str, Any]]) -> dict[str, float]:

@@ -14,6 +14,7 @@ from pettingzoo import ParallelEnv
 
 from crowdnav_geo.envs.action import make_action_type
 from crowdnav_geo.envs.config import (
+    OBS_FRAMES,
     PRED_FRAMES,
     EnvConfig,
     crowd_config,
@@ -28,7 +29,7 @@ from crowdnav_geo.envs.forecasting import (
     predict_batch,
 )
 from crowdnav_geo.envs.guards import check_forecast, check_observation
-from crowdnav_geo.envs.metrics import EpisodeMetrics
+from crowdnav_geo.envs.metrics import EpisodeMetrics, frames_seen
 from crowdnav_geo.envs.observation import Observation, make_observation_type
 from crowdnav_geo.envs.reward import reward_terms, total_reward
 from crowdnav_geo.envs.state import CrowdState
@@ -155,8 +156,9 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
             for _ in range(self.num_robots)
         ]
         self._forecast = self._compute_forecast()
+        seen = frames_seen(self.sim.history.last(OBS_FRAMES)[1])
         for metrics in self._metrics:
-            metrics.record_forecast(self._forecast)
+            metrics.record_forecast(self._forecast, seen)
         observations = {agent: self._observe(i) for i, agent in enumerate(self.agents)}
         infos: dict[str, dict[str, Any]] = {agent: {} for agent in self.agents}
         return observations, infos
@@ -202,8 +204,9 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
             for metrics in self._metrics:
                 metrics.record_frame(humans.positions, humans.present)
             self._forecast = self._compute_forecast()
+            seen = frames_seen(self.sim.history.last(OBS_FRAMES)[1])
             for metrics in self._metrics:
-                metrics.record_forecast(self._forecast)
+                metrics.record_forecast(self._forecast, seen)
         observations, rewards, terminations, truncations, infos = {}, {}, {}, {}, {}
         timeout = self._steps >= self.config.max_steps
         for i in live:

@@ -49,7 +49,7 @@ def test_forecast_ade_fde_in_info(forecaster):
             break
     ade, fde, pairs = independent_ade_fde(forecasts, truth, present)
     summary = info["episode_metrics"]
-    assert pairs > 50
+    assert pairs > 30  # pedestrians leaving the scene within 12 frames are not scored
     assert summary["forecast_pairs_scored"] == pairs
     assert summary["forecast_ade"] == pytest.approx(ade, rel=1e-9)
     assert summary["forecast_fde"] == pytest.approx(fde, rel=1e-9)
@@ -74,3 +74,55 @@ def test_best_of_k_is_no_worse_than_the_mean():
     assert summary["forecast_min_ade"] <= summary["forecast_ade"] * 1.05
     assert summary["forecast_min_fde"] <= summary["forecast_fde"] * 1.05
     env.close()
+
+
+def _logged_episode(env, seed: int):
+    """Run one standing-robot episode; log truth, forecasts and frames of history seen."""
+    env.reset(seed=seed)
+    unwrapped = env.unwrapped
+    truth, present, forecasts, seen = [], [], [], []
+    info: dict = {}
+    while True:
+        truth.append(unwrapped.state.human_positions.copy())
+        present.append(unwrapped.state.human_present.copy())
+        fc = unwrapped.forecast
+        forecasts.append((len(truth) - 1, fc.mean.copy(), fc.mask.copy()))
+        seen.append(unwrapped.sim.history.last(8)[1].sum(axis=0))
+        if info:
+            return truth, present, forecasts, seen, info["episode_metrics"]
+        _, _, terminated, truncated, info = env.step(np.zeros(2, np.float32))
+        if not (terminated or truncated):
+            info = {}
+
+
+def test_split_by_frames_seen_matches_an_independent_computation(data_root):
+    from crowdnav_geo.envs.metrics import aggregate_episodes, split_by_frames_seen
+
+    env = gym.make("CrowdGeo-Replay-v0", config={"forecast": {"name": "linear"}})
+    summaries, checked = [], 0
+    for seed in (1, 6):  # episodes in which pedestrians enter (and so have short histories)
+        truth, present, forecasts, seen, summary = _logged_episode(env, seed)
+        summaries.append(summary)
+        pairs_by_k = summary["forecast_pairs_by_frames_seen"]
+        assert len(pairs_by_k) == 8 and sum(pairs_by_k) == summary["forecast_pairs_scored"]
+        for k in range(1, 9):
+            if not pairs_by_k[k - 1]:
+                continue
+            only_k = [
+                (f, m, mask & (s == k)) for (f, m, mask), s in zip(forecasts, seen, strict=True)
+            ]
+            ade, fde, pairs = independent_ade_fde(only_k, truth, present)
+            assert pairs_by_k[k - 1] == pairs
+            assert summary["forecast_ade_by_frames_seen"][k - 1] == pytest.approx(ade, rel=1e-9)
+            assert summary["forecast_fde_by_frames_seen"][k - 1] == pytest.approx(fde, rel=1e-9)
+            checked += k < 8
+    env.close()
+    assert checked >= 4  # short histories were scored
+    split = split_by_frames_seen(summaries)
+    pooled = aggregate_episodes(summaries)
+    assert split[0]["pairs"] == pooled["forecast_pairs_scored"]
+    assert split[0]["ade"] == pytest.approx(pooled["forecast_ade"], rel=1e-9)
+    assert split[0]["fde"] == pytest.approx(pooled["forecast_fde"], rel=1e-9)
+    assert sum(split[k]["pairs"] for k in range(1, 9)) == split[0]["pairs"]
+    # with 1 frame seen, linear forecasts a standing pedestrian: worse than with 8
+    assert split[1]["ade"] > split[8]["ade"]

@@ -63,16 +63,16 @@ def test_fill_history_repeats_first_known_position():
     present[5:, 0] = True
     positions[:, 1] = np.arange(8)[:, None]
     present[:, 1] = True
-    present[3, 1] = False  # a gap repeats the last known position
+    present[3, 1] = False  # a gap ends a walk: frames 0-3 are not slot 1's history
     positions[:, 2] = 1e6  # never present (parked far away): zeroed
-    filled, mask = fill_history(positions, present)
+    filled, mask = fill_history(positions, present, mode="repeat")
     np.testing.assert_array_equal(filled[:6, 0], np.tile([1, 1], (6, 1)))
     np.testing.assert_array_equal(filled[6:, 0], [[2, 2], [3, 3]])
-    assert filled[3, 1, 0] == 2.0
+    np.testing.assert_array_equal(filled[:4, 1, 0], [4.0] * 4)  # the new walk's first position
     assert not filled[:, 2].any()
-    walked, _ = fill_history(positions, present, mode="extrapolate")
+    walked, _ = fill_history(positions, present)  # the default: "extrapolate"
     np.testing.assert_array_equal(walked[:, 0, 0], [-4, -3, -2, -1, 0, 1, 2, 3])
-    np.testing.assert_array_equal(walked[:, 1], filled[:, 1])  # inner gaps unchanged
+    np.testing.assert_array_equal(walked[:, 1, 0], np.arange(8))  # the new walk, extrapolated
     assert not walked[:, 2].any()
     np.testing.assert_array_equal(mask, [True, True, False])
 
@@ -156,7 +156,10 @@ def test_corridor_observes_walls_and_the_planner_avoids_them():
 
 
 def test_warmup_fills_the_forecaster_history():
-    env = gym.make("CrowdGeo-v0", config={**FAST, "num_humans": 4, "warmup_time": 3.2})
+    crowd = {"burn_in": 0.0}  # the warm-up alone (the robot waiting) fills the history
+    env = gym.make(
+        "CrowdGeo-v0", config={**FAST, "num_humans": 4, "warmup_time": 3.2, "crowd": crowd}
+    )
     _, info = env.reset(seed=0)
     assert info["time"] == 0.0
     _, present = env.unwrapped.sim.history.last(8)
