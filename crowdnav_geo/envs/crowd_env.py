@@ -23,7 +23,7 @@ from crowdnav_geo.envs.forecasting import (
     ENV_FORECASTERS,
     HumanForecast,
     fill_history,
-    library_forecaster,
+    env_forecaster,
     oracle_forecast,
     predict_batch,
 )
@@ -147,7 +147,12 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
 
     def _load_forecaster(self) -> None:
         name, checkpoint = self.config.forecast.name, self.config.forecast.checkpoint
-        self._forecaster = None if name in ENV_FORECASTERS else library_forecaster(name, checkpoint)
+        crowd = self.sim.config
+        self._forecaster = (
+            None
+            if name in ENV_FORECASTERS
+            else env_forecaster(name, checkpoint, crowd.scenario, crowd.behavior)
+        )
 
     # ------------------------------------------------------------------ gym API
     def reset(
@@ -448,6 +453,8 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
             "forecast_rho": None if forecast is None else forecast.rho,
             "forecast_mask": None if forecast is None else forecast.mask,
             "time": self.episode_time,
+            "step": self._steps,
+            "forecaster": self.config.forecast.name,
             "collision": self._collision,
             "success": self._success,
         }

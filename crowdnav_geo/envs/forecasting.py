@@ -10,7 +10,9 @@ are not forecast.
 
 Names (:data:`ENV_FORECASTERS` plus everything :func:`crowdnav_geo.forecast.make_forecaster` knows):
 
-- ``gnn`` (default), ``constant_velocity``, ``linear``: the library forecasters, batched.
+- ``gnn`` (default), ``gnn_loop``, ``gnn_paper``, ``constant_velocity``, ``linear``: the library
+  forecasters, batched. ``gnn`` and ``gnn_loop`` take the shipped weights trained on the scene's
+  kind of crowd (ETH/UCY for replay, else the pedestrian behaviour's), see :func:`env_forecaster`.
 - ``oracle``: the true future, from a look-ahead copy of the simulation (which follows the recording
   in replay); zero uncertainty.
 - ``none``: zeros, with the forecast mask all False.
@@ -161,13 +163,23 @@ def fill_history(
     return filled, mask
 
 
+#: Forecasters that take a weight file (``forecast.checkpoint``).
+GNN_FORECASTERS = ("gnn", "gnn_loop", "gnn_paper")
+#: Forecasters whose default weights follow the crowd (``weights=`` a shipped set).
+CROWD_MATCHED_FORECASTERS = ("gnn", "gnn_loop")
+
+
 @functools.lru_cache(maxsize=8)
-def library_forecaster(name: str, checkpoint: str | None = None) -> BatchForecaster:
+def library_forecaster(
+    name: str, checkpoint: str | None = None, weights: str | None = None
+) -> BatchForecaster:
     """The forecaster ``name`` from :mod:`crowdnav_geo.forecast`, loaded once per process.
 
     Args:
-        name: A registry name (``gnn``, ``constant_velocity``, ``linear``, ...).
-        checkpoint: For ``gnn``, a weight file instead of the shipped deploy weights.
+        name: A registry name (``gnn``, ``gnn_loop``, ``gnn_paper``, ``constant_velocity``, ...).
+        checkpoint: For the GNN forecasters, a weight file instead of the shipped weights.
+        weights: For ``gnn``/``gnn_loop``, a shipped weight set (``eth_ucy``, ``social_force``,
+            ``orca``) when no checkpoint is given.
     """
     from crowdnav_geo import forecast
 
@@ -175,13 +187,52 @@ def library_forecaster(name: str, checkpoint: str | None = None) -> BatchForecas
     if name not in available:
         valid = sorted({*available, *ENV_FORECASTERS})
         raise ConfigError(f"forecast.name: unknown forecaster {name!r}; valid: {', '.join(valid)}")
-    if checkpoint is not None and name != "gnn":
-        raise ConfigError(f"forecast.checkpoint is only for the gnn forecaster, not {name!r}")
-    kwargs = {} if checkpoint is None else {"checkpoint": checkpoint}
+    if checkpoint is not None and name not in GNN_FORECASTERS:
+        raise ConfigError(
+            f"forecast.checkpoint is only for the {'/'.join(GNN_FORECASTERS)} forecasters, "
+            f"not {name!r}"
+        )
+    kwargs: dict[str, Any] = {}
+    if checkpoint is not None:
+        kwargs["checkpoint"] = checkpoint
+    elif weights is not None and name in CROWD_MATCHED_FORECASTERS:
+        kwargs["weights"] = weights
     forecaster = forecast.make_forecaster(name, **kwargs)
     if "torch" in sys.modules:  # small networks run fastest on one thread, and CPUs are shared
         sys.modules["torch"].set_num_threads(1)
     return forecaster
+
+
+def crowd_behavior(scenario: str, behavior: str) -> str:
+    """What kind of crowd a scene holds: ``eth_ucy`` for replayed people, else its behaviour."""
+    return "eth_ucy" if scenario.startswith("replay") else behavior
+
+
+def env_forecaster(
+    name: str, checkpoint: str | None, scenario: str, behavior: str
+) -> BatchForecaster:
+    """The library forecaster an environment uses, its weights matched to the crowd.
+
+    Without a checkpoint, ``gnn`` and ``gnn_loop`` take the shipped weights trained on the same
+    kind of crowd: replay scenes the ETH/UCY weights, simulated scenes those of their pedestrian
+    behaviour. A given checkpoint is checked against its card: another frame period raises
+    :class:`~crowdnav_geo.errors.CheckpointError`, another crowd behaviour warns, naming both.
+
+    Args:
+        name: Forecaster registry name.
+        checkpoint: A weight file, or None.
+        scenario: The crowd's scenario name.
+        behavior: The crowd's pedestrian behaviour (``social_force``, ``orca``).
+    """
+    crowd = crowd_behavior(scenario, behavior)
+    if checkpoint is not None and name in GNN_FORECASTERS:
+        from pathlib import Path
+
+        from crowdnav_geo.forecast.gnn_forecaster import check_weights_fit
+
+        check_weights_fit(Path(checkpoint), crowd)
+    weights = crowd if name in CROWD_MATCHED_FORECASTERS else None
+    return library_forecaster(name, checkpoint, weights)
 
 
 def check_forecaster_name(name: str) -> None:

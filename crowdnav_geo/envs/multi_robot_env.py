@@ -24,7 +24,7 @@ from crowdnav_geo.envs.forecasting import (
     ENV_FORECASTERS,
     HumanForecast,
     fill_history,
-    library_forecaster,
+    env_forecaster,
     oracle_forecast,
     predict_batch,
 )
@@ -114,7 +114,12 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
         self._make_sim = CrowdSimulation
         self.sim = CrowdSimulation(self._crowd_config)
         name, checkpoint = self.config.forecast.name, self.config.forecast.checkpoint
-        self._forecaster = None if name in ENV_FORECASTERS else library_forecaster(name, checkpoint)
+        crowd = self._crowd_config
+        self._forecaster = (
+            None
+            if name in ENV_FORECASTERS
+            else env_forecaster(name, checkpoint, crowd.scenario, crowd.behavior)
+        )
         self._np_random, _ = seeding.np_random(None)
         self._renderer: Any = None
 
@@ -270,6 +275,8 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
             "forecast_rho": self._forecast.rho,
             "forecast_mask": self._forecast.mask,
             "time": float(self.sim.time),
+            "step": self._steps,
+            "forecaster": self.config.forecast.name,
         }
         frame: np.ndarray | None = self._renderer.render(scene)
         return frame

@@ -302,7 +302,9 @@ F = TypeVar("F", bound=type[Forecaster])
 
 #: name -> "module:ClassName" (imported on first use, so torch loads only for the GNN).
 _REGISTRY: dict[str, str | type[Forecaster]] = {
-    "gnn": "crowdnav_geo.forecast.gnn_forecaster:GNNForecaster",
+    "gnn": "crowdnav_geo.forecast.gnn_forecaster:DefaultGNNForecaster",
+    "gnn_paper": "crowdnav_geo.forecast.gnn_forecaster:GNNForecaster",
+    "gnn_loop": "crowdnav_geo.forecast.gnn_forecaster:LoopGNNForecaster",
     "constant_velocity": "crowdnav_geo.forecast.baselines:ConstantVelocityForecaster",
     "linear": "crowdnav_geo.forecast.baselines:LinearForecaster",
 }

@@ -99,3 +99,22 @@ def test_weights_for_another_crowd_warn_naming_both(tmp_path) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_weights_fit(weights, "social_force")
+
+
+def test_a_pedestrian_that_re_entered_has_only_its_new_walk_as_history() -> None:
+    from crowdnav_geo.envs.forecasting import current_presence, fill_history
+    from crowdnav_geo.envs.metrics import frames_seen
+
+    positions = np.zeros((8, 2, 2))
+    positions[:, 0, 0] = np.arange(8) * 0.4  # walks along x the whole time
+    positions[:3, 1] = [[50.0, 50.0]] * 3  # slot 1: far away, then gone for a frame,
+    positions[4:, 1, 1] = np.arange(4) * 0.5  # then a new walk along y from the origin
+    present = np.ones((8, 2), dtype=bool)
+    present[3, 1] = False
+    assert current_presence(present)[:4, 1].sum() == 0
+    np.testing.assert_array_equal(frames_seen(present), [8, 4])
+    filled, mask = fill_history(positions, present, "extrapolate")
+    assert mask.all()
+    # the old walk is gone: the new one is extrapolated backwards at its own velocity
+    np.testing.assert_allclose(filled[:, 1, 1], (np.arange(8) - 4) * 0.5)
+    np.testing.assert_allclose(filled[:, 1, 0], 0.0)
