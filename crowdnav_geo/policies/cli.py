@@ -13,7 +13,7 @@ from crowdnav_geo.errors import ConfigError
 
 
 def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    """Attach ``crowdgeo policy train``, ``evaluate`` and ``list``."""
+    """Attach ``crowdgeo policy train``, ``evaluate``, ``list`` and ``sweep``."""
     parser = subparsers.add_parser(
         "policy", help="train SB3 agents; evaluate agents and planners (CrowdNav-style tables)"
     )
@@ -65,6 +65,10 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
 
     listing = commands.add_parser("list", help="registered planners and shipped agents")
     listing.set_defaults(func=run_list)
+
+    from crowdnav_geo.scaleout.policy_sweep import add_sweep_parser
+
+    add_sweep_parser(commands)  # crowdgeo policy sweep: a grid of train_agent runs as trials
 
 
 def _config(path: str | None) -> dict[str, Any]:

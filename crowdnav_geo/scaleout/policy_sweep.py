@@ -9,7 +9,6 @@ cards gather into ``<out>/sweep.json``.
 from __future__ import annotations
 
 import argparse
-import json
 import shlex
 import sys
 from collections.abc import Mapping, Sequence
@@ -20,6 +19,7 @@ from crowdnav_geo.errors import ConfigError
 from crowdnav_geo.io import atomic_write_json
 from crowdnav_geo.scaleout.cli import add_backend_arguments, backend_kwargs
 from crowdnav_geo.scaleout.trial import Trial, TrialOutcome
+from crowdnav_geo.scripting import HelpFormatter
 
 #: The trial function of a grid point (:func:`train_agent_trial`).
 TRAIN_FUNC = "crowdnav_geo.scaleout.policy_sweep:train_agent_trial"
@@ -72,47 +72,33 @@ def train_agent_trial(
     algo: str,
     forecaster: str,
     seed: int,
-    env_id: str = "CrowdGeo-v0",
+    env_id: str = "CrowdGeo-CrowdNav-v0",
     config: Mapping[str, Any] | None = None,
-    total_timesteps: int = 50_000,
-    eval_episodes: int = 20,
+    total_timesteps: int = 200_000,
+    n_envs: int = 8,
+    eval_episodes: int = 500,
     command: str = "",
 ) -> dict[str, Any]:
-    """Train one agent of the grid into ``output_dir``; return its card.
+    """Train one agent of the grid into ``output_dir`` (quietly, no TensorBoard); its card.
 
-    The env config's ``forecast.name`` is set to ``forecaster``.
-
-    Raises:
-        ConfigError: An algorithm the policies package cannot train.
+    :func:`~crowdnav_geo.policies.training.train_agent` with the env's forecaster set to
+    ``forecaster``; an interrupted trial resumes from its last checkpoint.
     """
-    import crowdnav_geo.policies as policies
+    import crowdnav_geo  # noqa: F401  (registers the env ids in this worker)
+    from crowdnav_geo.policies.training import train_agent
 
-    env_config = json.loads(json.dumps(dict(config or {})))
-    env_config.setdefault("forecast", {})["name"] = forecaster
-    train_agent = getattr(policies, "train_agent", None)
-    if train_agent is not None:
-        card: dict[str, Any] = train_agent(
-            output_dir,
-            algo=algo,
-            env_id=env_id,
-            config=env_config,
-            total_timesteps=total_timesteps,
-            seed=seed,
-            eval_episodes=eval_episodes,
-            command=command,
-        )
-        return card
-    if algo != "ppo":
-        raise ConfigError(f"policy sweep: unknown algorithm {algo!r}; valid: ppo")
-    from crowdnav_geo.policies.training import train_ppo
-
-    return train_ppo(
+    return train_agent(
         output_dir,
+        algo=algo,
         env_id=env_id,
-        config=env_config,
+        config=config,
         total_timesteps=total_timesteps,
         seed=seed,
+        forecaster=forecaster,
+        n_envs=n_envs,
         eval_episodes=eval_episodes,
+        progress=False,
+        tensorboard=False,
         command=command,
     )
 
@@ -137,44 +123,47 @@ def write_summary(out_dir: str | Path, outcomes: Sequence[TrialOutcome]) -> Path
 def add_sweep_parser(commands: Any) -> None:
     """Attach ``sweep`` to the ``policy`` command group's sub-parsers."""
     sweep = commands.add_parser(
-        "sweep", help="train a grid of agents (algorithm x forecaster x seed), locally or on Ray"
+        "sweep",
+        help="train a grid of agents (algorithm x forecaster x seed), locally or on Ray",
+        description="Train every agent of the grid that has no card under --out (one trial per "
+        "agent, 1 CPU each), then gather the cards into --out/sweep.json. Interrupted sweeps "
+        "resume; trained agents are skipped.",
+        formatter_class=HelpFormatter,
     )
     sweep.add_argument("--out", required=True, help="parent folder of the agent folders")
-    sweep.add_argument("--algos", nargs="+", default=["ppo"])
-    sweep.add_argument("--forecasters", nargs="+", default=["gnn"])
-    sweep.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    sweep.add_argument("--env", default="CrowdGeo-v0", help="registered env id")
-    sweep.add_argument("--config", default=None, help="JSON dict of env config overrides")
-    sweep.add_argument("--timesteps", type=int, default=50_000)
-    sweep.add_argument("--eval-episodes", type=int, default=20)
+    sweep.add_argument("--algos", nargs="+", default=["ppo"], choices=("ppo", "sac"))
+    sweep.add_argument("--forecasters", nargs="+", default=["gnn"], help="env forecasters")
+    sweep.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="training seeds")
+    sweep.add_argument("--env", default="CrowdGeo-CrowdNav-v0", help="environment id")
+    sweep.add_argument("--config", default=None, help="scenario TOML file of EnvConfig overrides")
+    sweep.add_argument("--timesteps", type=int, default=200_000, help="env steps per agent")
+    sweep.add_argument("--n-envs", type=int, default=8, help="sub-envs per agent")
+    sweep.add_argument("--eval-episodes", type=int, default=500, help="test episodes per card")
     sweep.add_argument(
         "--trial-func",
         default=TRAIN_FUNC,
-        help="module:function trained per grid point (default: the project's agent training)",
+        help="module:function run per grid point, as func(algo=, forecaster=, seed=, "
+        "output_dir=, env_id=, config=, total_timesteps=, n_envs=, eval_episodes=, command=)",
     )
     sweep.add_argument("--rerun", action="store_true", help="retrain agents already trained")
-    sweep.add_argument("--no-progress", action="store_true")
+    sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
     sweep.add_argument("--json", action="store_true", help="print the summary as JSON")
     add_backend_arguments(sweep)
     sweep.set_defaults(func=run_sweep_command)
 
 
-def _parse_config(text: str | None) -> dict[str, Any]:
-    if text is None:
-        return {}
-    try:
-        config = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise ConfigError(f"--config is not JSON: {error}") from None
-    if not isinstance(config, dict):
-        raise ConfigError(f"--config must be a JSON object, got {type(config).__name__}")
-    return config
-
-
 def run_sweep_command(args: argparse.Namespace) -> int:
     """Handler of ``crowdgeo policy sweep``; exit code 1 when a trial failed."""
+    from crowdnav_geo.policies.cli import _config as scenario_config
     from crowdnav_geo.scaleout.runner import run_trials
 
+    for option, value, least in (
+        ("--timesteps", args.timesteps, 1),
+        ("--n-envs", args.n_envs, 1),
+        ("--eval-episodes", args.eval_episodes, 0),
+    ):
+        if value < least:
+            raise ConfigError(f"{option} must be >= {least}, got {value}")
     trials = sweep_trials(
         args.out,
         args.algos,
@@ -182,8 +171,9 @@ def run_sweep_command(args: argparse.Namespace) -> int:
         args.seeds,
         func=args.trial_func,
         env_id=args.env,
-        config=_parse_config(args.config),
+        config=scenario_config(args.config),
         total_timesteps=args.timesteps,
+        n_envs=args.n_envs,
         eval_episodes=args.eval_episodes,
         command=shlex.join(["crowdgeo", *sys.argv[1:]]),
     )

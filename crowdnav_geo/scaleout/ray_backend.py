@@ -60,10 +60,27 @@ def connect(address: str | None, jobs: int | None) -> bool:
     if ray.is_initialized():
         return False
     if address is None:
-        ray.init(num_cpus=jobs or os.cpu_count() or 1, include_dashboard=False)
+        start_local(jobs or os.cpu_count() or 1)
     else:
         ray.init(address=address)
     return True
+
+
+def start_local(num_cpus: int, attempts: int = 3, **init_kwargs: Any) -> None:
+    """Start a local Ray instance with ``num_cpus`` CPUs; retry a start that timed out.
+
+    Ray gives its processes 30 s to register; on a machine loaded by other work a start can miss
+    that, and a second try usually succeeds.
+    """
+    ray = require_ray()
+    for attempt in range(1, attempts + 1):
+        try:
+            ray.init(num_cpus=num_cpus, include_dashboard=False, **init_kwargs)
+            return
+        except Exception as error:
+            ray.shutdown()
+            if attempt == attempts or "timed out during startup" not in str(error):
+                raise
 
 
 def run_ray(

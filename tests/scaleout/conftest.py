@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -19,3 +20,15 @@ def _trial_module_on_path() -> None:
     paths = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
     if HERE not in paths:
         os.environ["PYTHONPATH"] = os.pathsep.join([HERE, *paths])
+
+
+@pytest.fixture(scope="session")
+def local_ray() -> Iterator[None]:
+    """One local Ray instance with 2 CPUs for the session (a start takes several seconds)."""
+    import ray
+
+    from crowdnav_geo.scaleout.ray_backend import start_local
+
+    start_local(2, log_to_driver=False)
+    yield
+    ray.shutdown()

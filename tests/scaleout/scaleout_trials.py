@@ -62,14 +62,17 @@ def steps(
 
 
 def fake_agent(
-    algo: str, forecaster: str, seed: int, output_dir: str, counter_dir: str, **common: Any
+    algo: str, forecaster: str, seed: int, output_dir: str, **common: Any
 ) -> dict[str, Any]:
-    """A stand-in for agent training: a card whose score depends on the grid point only."""
-    runs = _count(counter_dir, f"{algo}-{forecaster}-{seed}")
+    """A stand-in for agent training: a card whose score depends on the grid point only.
+
+    Counts its runs in ``<sweep folder>/runs/``.
+    """
+    runs = _count(str(Path(output_dir).parent / "runs"), f"{algo}-{forecaster}-{seed}")
     score = sum(ord(c) for c in f"{algo}{forecaster}") % 97 + seed
     (Path(output_dir) / "model.txt").write_text(f"{algo} {forecaster} {seed}\n")
     card = {"algo": algo, "forecaster": forecaster, "seed": seed, "score": score, "runs": runs}
-    card["timesteps"] = common["total_timesteps"]
+    card.update(timesteps=common["total_timesteps"], env_id=common["env_id"])
     (Path(output_dir) / "card.json").write_text(json.dumps(card))
     return card
 
