@@ -194,8 +194,7 @@ def test_lookahead_matches_future_without_contacts():
         robot_starts=np.array([[0.0, 0.0]]),
         robot_goals=np.array([[0.0, 1.0]]),
     )
-    # they turn at their goals instead of leaving the scene: the lookahead does not model exits
-    sim = CrowdSimulation({"new_goal_on_arrival": True, "reenter": False})
+    sim = CrowdSimulation({"new_goal_on_arrival": True})
     sim.reset(np.random.default_rng(0), layout=layout)
     sim.step(np.array([[0.0, 0.1]]))
     predicted = sim.lookahead(12)

@@ -159,3 +159,25 @@ def test_reentries_are_deterministic_and_lookahead_does_not_disturb_them(behavio
         np.testing.assert_array_equal(other[0], plain)
         np.testing.assert_array_equal(other[1], present)
     assert not np.array_equal(run(False, seed=3)[0], plain)
+
+
+@pytest.mark.parametrize("behavior", ["social_force", "orca"])
+def test_lookahead_follows_exits_and_entries(behavior):
+    layout = ScenarioLayout(
+        human_starts=np.array([[-3.0, 0.0], [0.0, -3.0]]),
+        human_goals=np.array([[3.0, 0.0], [0.0, 3.0]]),
+        desired_speeds=np.array([1.25, 1.0]),
+    )
+    sim = CrowdSimulation({"behavior": behavior, "num_robots": 0, "burn_in": 0.0})
+    sim.reset(np.random.default_rng(0), num_robots=0, layout=layout)
+    for _ in range(12):
+        sim.step(np.zeros((0, 2)))
+    predicted = sim.lookahead(12)
+    future, present = [], []
+    for _ in range(12):
+        sim.step(np.zeros((0, 2)))
+        future.append(sim.humans.positions)
+        present.append(sim.humans.present)
+    present = np.array(present)
+    assert (~present[:, 0]).any() and present[-1, 0]  # the first one left and came back in
+    np.testing.assert_allclose(predicted, np.array(future), atol=1e-9)  # no contacts: exact
