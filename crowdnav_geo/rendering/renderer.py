@@ -1,5 +1,8 @@
 """Pygame drawing of a crowd scene: pedestrians with trails, robot, goal, walls and forecasts.
 
+Every frame carries its key: a legend (robot, goal, humans, forecast means and their 1-sigma
+ellipses, walls, the forecaster's name), a scale bar and the step number and time.
+
 This is the only module that imports pygame, and only when a :class:`CrowdRenderer` is built. Set
 ``SDL_VIDEODRIVER=dummy`` for headless ``rgb_array`` rendering (done automatically when the mode is
 ``rgb_array`` and no driver is set).
@@ -37,6 +40,11 @@ PALETTE = (
 #: Forecast frames (1-based, of 12) that get an uncertainty ellipse; means are drawn for all.
 ELLIPSE_FRAMES = (4, 8, 12)
 ELLIPSE_POINTS = 24
+LEGEND_BACKGROUND = (255, 255, 255, 215)
+LEGEND_BORDER = (170, 170, 170)
+#: Lengths a scale bar may show [m]; the longest that fits in SCALE_BAR_MAX_PX is drawn.
+SCALE_BAR_M = (0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0)
+SCALE_BAR_MAX_PX = 120
 
 
 def _import_pygame() -> Any:
@@ -81,9 +89,10 @@ class CrowdRenderer:
         mode: ``"rgb_array"`` (return ``uint8 [H, W, 3]``) or ``"human"`` (show a window).
         size: window size [pixels].
         fps: frame rate of the ``human`` window.
+        legend: draw the legend (top right) and the scale bar (bottom left).
     """
 
-    def __init__(self, mode: str, size: int = 640, fps: int = 10) -> None:
+    def __init__(self, mode: str, size: int = 640, fps: int = 10, legend: bool = True) -> None:
         if mode == "rgb_array":
             os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
         self.pygame = _import_pygame()
@@ -92,6 +101,10 @@ class CrowdRenderer:
         self.fps = fps
         self.pygame.font.init()  # not pygame.init(): that also opens the audio device
         self.font = self.pygame.font.Font(None, 20)
+        self.small_font = self.pygame.font.Font(None, 17)
+        self.legend = legend
+        #: Pixel rectangle (x, y, width, height) of the last legend drawn, None before the first.
+        self.legend_rect: tuple[int, int, int, int] | None = None
         self.window: Any = None
         self.clock: Any = None
         self._bounds: tuple[float, float, float] | None = None  # centre x, centre y, half width
@@ -143,6 +156,9 @@ class CrowdRenderer:
         self._draw_humans(canvas, scene)
         self._draw_robot(canvas, scene)
         self._draw_text(canvas, scene)
+        if self.legend:
+            self._draw_scale_bar(canvas)
+            self._draw_legend(canvas, scene)
         if self.mode == "human":
             if self.window is None:
                 pg.display.init()
@@ -244,8 +260,117 @@ class CrowdRenderer:
 
     def _draw_text(self, canvas: Any, scene: Mapping[str, Any]) -> None:
         status = "collision" if scene.get("collision") else "goal" if scene.get("success") else ""
-        text = f"t = {scene['time']:.1f} s  {status}"
+        step = scene.get("step")
+        prefix = "" if step is None else f"step {int(step)}   "
+        text = f"{prefix}t = {scene['time']:.1f} s   {status}".rstrip()
         canvas.blit(self.font.render(text, True, TEXT_COLOR), (8, 8))
+
+    def scale_bar_length(self) -> float:
+        """The scale bar's length [m]: the longest of :data:`SCALE_BAR_M` that fits."""
+        fitting = [m for m in SCALE_BAR_M if self._length(m) <= SCALE_BAR_MAX_PX]
+        return fitting[-1] if fitting else SCALE_BAR_M[0]
+
+    def _draw_scale_bar(self, canvas: Any) -> None:
+        pg = self.pygame
+        metres = self.scale_bar_length()
+        width = round(self._length(metres))
+        x0, y = 12, self.size - 14
+        pg.draw.line(canvas, TEXT_COLOR, (x0, y), (x0 + width, y), 3)
+        for x in (x0, x0 + width):
+            pg.draw.line(canvas, TEXT_COLOR, (x, y - 5), (x, y + 3), 2)
+        label = self.small_font.render(f"{metres:g} m", True, TEXT_COLOR)
+        canvas.blit(label, (x0 + (width - label.get_width()) // 2, y - 8 - label.get_height()))
+
+    def _draw_legend(self, canvas: Any, scene: Mapping[str, Any]) -> None:
+        """The key, top right: one swatch per kind of mark, titled with the forecaster's name."""
+        pg = self.pygame
+        forecaster = scene.get("forecaster")
+        entries: list[tuple[str, str]] = [
+            ("robot", "robot (heading line), its path"),
+            ("goal", "goal (reach radius)"),
+            ("human", "humans, fading trails"),
+        ]
+        if forecaster not in (None, "none"):
+            frames = ", ".join(f"{0.4 * k:.1f}" for k in ELLIPSE_FRAMES)
+            entries += [
+                ("mean", "forecast means (12 x 0.4 s)"),
+                ("ellipse", f"1-sigma ellipses at {frames} s"),
+            ]
+        if _wall_segments(scene["walls"]):
+            entries.append(("wall", "walls"))
+        title = f"forecaster: {forecaster if forecaster is not None else 'n/a'}"
+        lines = [self.font.render(title, True, TEXT_COLOR)]
+        lines += [self.small_font.render(text, True, TEXT_COLOR) for _, text in entries]
+        row, swatch, pad = 18, 22, 6
+        width = max(line.get_width() for line in lines) + swatch + 3 * pad
+        height = pad * 2 + row * len(lines)
+        x, y = self._legend_corner(scene, width, height)
+        box = pg.Surface((width, height), pg.SRCALPHA)
+        box.fill(LEGEND_BACKGROUND)
+        canvas.blit(box, (x, y))
+        pg.draw.rect(canvas, LEGEND_BORDER, (x, y, width, height), 1)
+        canvas.blit(lines[0], (x + pad, y + pad))
+        for k, ((kind, _), line) in enumerate(zip(entries, lines[1:], strict=True), start=1):
+            top = y + pad + k * row
+            centre = (x + pad + swatch // 2, top + row // 2 - 2)
+            self._draw_swatch(canvas, kind, centre)
+            canvas.blit(line, (x + 2 * pad + swatch, top + 1))
+        self.legend_rect = (x, y, width, height)
+
+    def _legend_corner(self, scene: Mapping[str, Any], width: int, height: int) -> tuple[int, int]:
+        """Top-left pixel of the legend: the corner covering the fewest of goal, robot, humans."""
+        marks = [np.asarray(scene["goal"]), np.asarray(scene["robot"])]
+        weights = [10.0, 10.0]
+        present = np.asarray(scene["human_present"], bool)
+        for position in np.asarray(scene["humans"])[present]:
+            marks.append(position)
+            weights.append(1.0)
+        pixels = self.to_pixels(np.stack(marks))
+        margin, bottom = 8, self.size - height - 40  # above the scale bar
+        corners = [
+            (self.size - width - margin, margin),
+            (self.size - width - margin, self.size - height - margin),
+            (margin, 30),  # below the step and time
+            (margin, bottom),
+        ]
+
+        def covered(corner: tuple[int, int]) -> float:
+            x, y = corner
+            inside = (
+                (pixels[:, 0] > x - 20)
+                & (pixels[:, 0] < x + width + 20)
+                & (pixels[:, 1] > y - 20)
+                & (pixels[:, 1] < y + height + 20)
+            )
+            return float(np.dot(inside, weights))
+
+        return min(corners, key=covered)  # first of the least covered: top right by default
+
+    def _draw_swatch(self, canvas: Any, kind: str, centre: tuple[int, int]) -> None:
+        pg = self.pygame
+        cx, cy = centre
+        color = PALETTE[0]
+        if kind == "robot":
+            pg.draw.circle(canvas, ROBOT_COLOR, centre, 6)
+            pg.draw.circle(canvas, (20, 20, 20), centre, 6, 2)
+            pg.draw.line(canvas, (20, 20, 20), centre, (cx + 6, cy), 2)
+        elif kind == "goal":
+            pg.draw.circle(canvas, GOAL_COLOR, centre, 6, 2)
+            pg.draw.line(canvas, GOAL_COLOR, (cx - 4, cy - 4), (cx + 4, cy + 4), 2)
+            pg.draw.line(canvas, GOAL_COLOR, (cx - 4, cy + 4), (cx + 4, cy - 4), 2)
+        elif kind == "human":
+            pg.draw.line(canvas, _fade(color, 0.5), (cx - 10, cy), (cx - 3, cy), 2)
+            pg.draw.circle(canvas, color, centre, 5)
+            pg.draw.circle(canvas, (20, 20, 20), centre, 5, 1)
+        elif kind == "mean":
+            pg.draw.line(canvas, color, (cx - 10, cy), (cx + 10, cy), 1)
+            for dx in (-8, -2, 4, 10):
+                pg.draw.circle(canvas, color, (cx + dx, cy), 2)
+        elif kind == "ellipse":
+            pg.draw.ellipse(canvas, _fade(color, 0.8), (cx - 10, cy - 5, 20, 10))
+            pg.draw.ellipse(canvas, _fade(color, 0.4), (cx - 10, cy - 5, 20, 10), 1)
+        elif kind == "wall":
+            pg.draw.line(canvas, WALL_COLOR, (cx - 10, cy), (cx + 10, cy), 3)
 
     def close(self) -> None:
         """Close the window (if any)."""

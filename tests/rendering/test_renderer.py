@@ -9,7 +9,7 @@ import numpy as np
 
 import crowdnav_geo  # noqa: F401
 from crowdnav_geo.rendering import save_gif
-from crowdnav_geo.rendering.renderer import ROBOT_COLOR, ellipse_outline
+from crowdnav_geo.rendering.renderer import ROBOT_COLOR, CrowdRenderer, ellipse_outline
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
@@ -72,3 +72,51 @@ def test_gymnasium_render_check():
     )
     check_env(env.unwrapped, skip_render_check=False)
     env.close()
+
+
+def _scene(forecaster: str = "constant_velocity") -> dict:
+    env = gym.make(
+        "CrowdGeo-v0", render_mode="rgb_array", config={"forecast": {"name": forecaster}}
+    )
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(np.array([0.0, 1.0], np.float32))
+    scene = env.unwrapped.render_scene()  # type: ignore[attr-defined]
+    env.close()
+    return scene
+
+
+def _frame(scene: dict, legend: bool = True) -> tuple[np.ndarray, CrowdRenderer]:
+    renderer = CrowdRenderer("rgb_array", legend=legend)
+    frame = renderer.render(scene)
+    assert frame is not None
+    return frame, renderer
+
+
+def test_frames_carry_a_legend_scale_bar_step_and_the_forecasters_name():
+    scene = _scene()
+    assert scene["forecaster"] == "constant_velocity" and scene["step"] == 3
+    plain, _ = _frame(scene, legend=False)
+    keyed, renderer = _frame(scene)
+    assert renderer.legend_rect is not None
+    x, y, w, h = renderer.legend_rect
+    assert w > 150 and h > 100  # title + 5 entries
+    changed = (keyed != plain).any(axis=-1)
+    assert changed[y : y + h, x : x + w].mean() > 0.3  # the legend's box, swatches and text
+    size = keyed.shape[0]
+    assert changed[size - 40 :, :150].any()  # the scale bar, bottom left
+    assert renderer.scale_bar_length() in (0.5, 1.0, 2.0, 5.0)
+    other, _ = _frame({**scene, "forecaster": "gnn"})
+    assert (other[y : y + h, x : x + w] != keyed[y : y + h, x : x + w]).any()  # the name
+    later, _ = _frame({**scene, "step": 17})
+    assert (later[:30, :200] != keyed[:30, :200]).any()  # "step 17" instead of "step 3"
+
+
+def test_legend_avoids_the_goal_and_the_robot():
+    scene = _scene()
+    _, renderer = _frame(scene)
+    assert renderer.legend_rect is not None
+    x, y, w, h = renderer.legend_rect
+    for point in (scene["goal"], scene["robot"]):
+        px, py = renderer.to_pixels(np.asarray(point))
+        assert not (x <= px <= x + w and y <= py <= y + h)
