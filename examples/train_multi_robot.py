@@ -28,7 +28,7 @@ from crowdnav_geo.envs.multi_robot_env import CrowdGeoParallelEnv
 from crowdnav_geo.policies.evaluation import interval_table, with_intervals
 
 
-class KeepDoneRobots(BaseParallelWrapper):  # type: ignore[misc]
+class KeepDoneRobots(BaseParallelWrapper):
     """Keeps every robot in the batch until the whole team is done ("black death").
 
     A robot that reached its goal or collided leaves the parallel env; here it stays, with a zero
@@ -81,7 +81,7 @@ def make_vec_env(robots: int, config: dict[str, Any], n_envs: int, seed: int) ->
 def _seeded_wrapper() -> type:
     from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
-    class Seeded(SB3VecEnvWrapper):  # type: ignore[misc]
+    class Seeded(SB3VecEnvWrapper):
         """SuperSuit's SB3 wrapper whose ``seed`` seeds (by resetting) the concatenated envs."""
 
         def seed(self, seed: int | None = None) -> list[int | None]:
@@ -101,7 +101,8 @@ def team_table(
 ) -> dict[str, Any]:
     """Run the shared policy on ``episodes`` episodes; per-robot and team metrics."""
     env = CrowdGeoParallelEnv(robots, config=config, flat_observation=True)
-    per_robot, team_success, team_collision = [], 0, 0
+    per_robot: list[dict[str, Any]] = []
+    team_success = team_collision = 0
     for episode in range(episodes):
         observations, _ = env.reset(seed=seed + episode)
         summaries: dict[str, dict[str, Any]] = {}

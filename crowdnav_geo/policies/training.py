@@ -95,7 +95,7 @@ def _latest_checkpoint(folder: Path) -> tuple[Path, int] | None:
 def _callbacks(out: Path, every: int, total: int, done: int, progress: bool) -> list[Any]:
     from stable_baselines3.common.callbacks import BaseCallback
 
-    class Periodic(BaseCallback):  # type: ignore[misc]
+    class Periodic(BaseCallback):
         """Atomic resumable checkpoints every ``every`` env steps, and a tqdm bar."""
 
         def __init__(self) -> None:
@@ -189,7 +189,8 @@ def train_agent(
     cls = _algorithm_class(algo)
     if total_timesteps < 1:
         raise ConfigError(f"total_timesteps must be >= 1, got {total_timesteps}")
-    config = json.loads(json.dumps(dict(config or {})))
+    config_dict: dict[str, Any] = json.loads(json.dumps(dict(config or {})))
+    config = config_dict
     if forecaster is not None:
         config.setdefault("forecast", {})["name"] = forecaster
     gym.spec(env_id)
