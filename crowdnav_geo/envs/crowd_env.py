@@ -351,6 +351,9 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
         )
 
     def _apply_forecast(self, forecast: HumanForecast) -> None:
+        if forecast is self._none_forecast:  # all zeros and masked: nothing to check or score
+            self._forecast = forecast
+            return
         check_forecast(forecast, step=self._steps, forecaster=self.config.forecast.name)
         self._forecast = forecast
         seen = frames_seen(self.sim.history.last(OBS_FRAMES)[1])

@@ -19,7 +19,7 @@ from crowdnav_geo.errors import SimulationError
 
 def _finite(array: np.ndarray) -> bool:
     # A sum is non-finite if any entry is NaN/inf, or if finite entries are absurdly large.
-    return math.isfinite(float(np.sum(array)))
+    return math.isfinite(float(np.add.reduce(array, axis=None)))  # np.sum, minus its wrappers
 
 
 def check_forecast(forecast: HumanForecast, *, step: int, forecaster: str) -> None:
@@ -56,6 +56,13 @@ def check_observation(observation: Mapping[str, np.ndarray], *, step: int, agent
         SimulationError: Naming the agent, the key and entry, the human slot where the key is
             per human, and the step.
     """
+    # The observation types hand out views of one buffer: a single sum checks all their keys.
+    owners = {
+        id(owner): owner
+        for owner in (a if a.base is None else a.base for a in observation.values())
+    }
+    if all(_finite(owner) for owner in owners.values()):
+        return
     for key, array in observation.items():
         if _finite(array):
             continue
