@@ -69,10 +69,12 @@ def connect(address: str | None, jobs: int | None) -> bool:
 def start_local(num_cpus: int, attempts: int = 3, **init_kwargs: Any) -> None:
     """Start a local Ray instance with ``num_cpus`` CPUs; retry a start that timed out.
 
-    Ray gives its processes 30 s to register; on a machine loaded by other work a start can miss
-    that, and a second try usually succeeds.
+    Trials run at the caller's priority (Ray lowers its workers' by ``nice 15`` by default, which
+    starves them on a machine busy with other work). Ray gives its processes 30 s to register; on
+    a loaded machine a start can miss that, and a second try usually succeeds.
     """
     ray = require_ray()
+    init_kwargs.setdefault("_system_config", {"worker_niceness": 0})
     for attempt in range(1, attempts + 1):
         try:
             ray.init(num_cpus=num_cpus, include_dashboard=False, **init_kwargs)

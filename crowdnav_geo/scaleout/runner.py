@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from typing import Literal
 
 from crowdnav_geo.errors import ConfigError
@@ -60,6 +61,8 @@ def run_trials(
     if backend == "local" and address is not None:
         raise ConfigError("an address needs the ray backend (--backend ray)")
     validate_trials(trials)
+    # absolute folders: a worker process (or node) may have another working directory
+    trials = [replace(t, output_dir=str(t.path)) for t in trials]
     outcomes: dict[str, TrialOutcome] = {}
     todo: list[Trial] = []
     for trial in trials:

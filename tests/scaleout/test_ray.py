@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
 
-from crowdnav_geo.scaleout import TrialError, run_trials
+from crowdnav_geo.scaleout import Trial, TrialError, run_trials
 
 from .test_local import runs, square_trials
 
@@ -37,3 +38,14 @@ def test_ray_trial_killed_midway_resumes_and_finished_ones_are_not_rerun(
     assert [runs(tmp_path / "counter", f"square{v}") for v in range(4)] == [1, 1, 2, 1]
     cards = [Path(t.output_dir) / "card.json" for t in trials if t.key != "sq2"]
     assert [c.stat().st_mtime_ns for c in cards] == mtimes
+
+
+def test_relative_output_folders_land_beside_the_caller(
+    tmp_path: Path, local_ray: None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Ray workers run in another directory: relative folders are the caller's."""
+    monkeypatch.chdir(tmp_path)
+    trial = Trial("sq5", "scaleout_trials:square", {"value": 5, "counter_dir": "c"}, "rel/sq5")
+    (outcome,) = run_trials([trial], backend="ray", progress=False)
+    assert outcome.output_dir == str(tmp_path / "rel" / "sq5")
+    assert json.loads((tmp_path / "rel" / "sq5" / "card.json").read_text())["square"] == 25
