@@ -342,6 +342,8 @@ class GoalSeekingBehavior(HumanBehavior):
             cfg.new_goal_on_arrival and cfg.reenter and scenario.entries(rng, 0) is not None
         )
         self._present = np.ones(self.num_humans, dtype=bool)
+        self._dynamic = np.zeros(self.num_humans, dtype=bool)  # nobody is kinematic
+        self._parked = self.parked_positions()
         self._passing = np.zeros(self.num_humans, dtype=bool)  # walking through their goal
         self._left_at = np.zeros(self.num_humans)  # [s] when the absent ones left
         self._entry = np.zeros(self.num_humans, dtype=np.complex128)  # where they come back
@@ -355,6 +357,10 @@ class GoalSeekingBehavior(HumanBehavior):
         """``bool [H]``: those not away between leaving and coming back in."""
         return self._present
 
+    def kinematic(self) -> np.ndarray:
+        """``bool [H]``: none (one shared all-False array)."""
+        return self._dynamic
+
     def kinematic_positions(self, time: float) -> np.ndarray:
         """Entry points ``complex [H]`` m of pedestrians coming back in.
 
@@ -365,9 +371,9 @@ class GoalSeekingBehavior(HumanBehavior):
     def update(self, state: AgentState, rng: np.random.Generator) -> None:
         """Arrivals (walk through, turn or stop), departures and returns."""
         positions, velocities = state.humans
-        present = self._present
-        arrived = present & ~self._passing
-        arrived &= np.abs(self.goals - positions) < self.config.goal_tolerance
+        arrived = np.abs(self.goals - positions) < self.config.goal_tolerance
+        if arrived.any():
+            arrived &= self._present & ~self._passing
         if arrived.any():
             if self._reenters:
                 self._walk_through(np.flatnonzero(arrived), positions, velocities)
@@ -398,14 +404,16 @@ class GoalSeekingBehavior(HumanBehavior):
     def _leave_and_return(self, state: AgentState, rng: np.random.Generator) -> None:
         positions, _ = state.humans
         present = self._present
-        xy = np.column_stack([positions.real, positions.imag])
-        leaving = present & self._passing & self.scenario.outside(xy)
-        if leaving.any():
+        passing = np.flatnonzero(self._passing)  # (all present)
+        if len(passing):
+            leaving = passing[self.scenario.outside(positions[passing])]
             present[leaving] = False
             self._passing[leaving] = False
             self._left_at[leaving] = state.time
             self.desired_speeds[leaving] = 0.0
-            self.goals[leaving] = self.parked_positions()[leaving]
+            self.goals[leaving] = self._parked[leaving]
+        if present.all():
+            return
         away = ~present & (state.time - self._left_at >= self.config.frame_period - 1e-9)
         if not away.any():
             return

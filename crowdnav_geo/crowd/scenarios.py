@@ -69,7 +69,7 @@ class Scenario(ABC):
         return None
 
     def outside(self, positions: np.ndarray) -> np.ndarray:
-        """``bool [k]``: points ``[k, 2]`` m beyond the exit margin, where walkers leave."""
+        """``bool [k]``: points (complex ``[k]`` m) beyond the exit margin, where walkers leave."""
         return np.zeros(len(positions), dtype=bool)
 
     def make_behavior(self) -> HumanBehavior:
@@ -219,9 +219,7 @@ class CircleCrossingScenario(Scenario):
     def outside(self, positions: np.ndarray) -> np.ndarray:
         """Beyond ``circle_radius + exit_margin`` from the centre."""
         lay = self.config.layout
-        return np.asarray(
-            np.hypot(positions[:, 0], positions[:, 1]) > lay.circle_radius + lay.exit_margin
-        )
+        return np.asarray(np.abs(positions) > lay.circle_radius + lay.exit_margin)
 
 
 @register_scenario
@@ -293,7 +291,8 @@ class SquareCrossingScenario(Scenario):
     def outside(self, positions: np.ndarray) -> np.ndarray:
         """Beyond ``exit_margin`` outside the square."""
         lay = self.config.layout
-        return np.asarray(np.abs(positions).max(axis=1) > lay.square_width / 2 + lay.exit_margin)
+        edge = lay.square_width / 2 + lay.exit_margin
+        return np.asarray((np.abs(positions.real) > edge) | (np.abs(positions.imag) > edge))
 
 
 def _wall_box(x0: float, x1: float, y0: float, y1: float) -> list[list[list[float]]]:
@@ -399,7 +398,7 @@ class CorridorScenario(Scenario):
     def outside(self, positions: np.ndarray) -> np.ndarray:
         """Beyond ``exit_margin`` past either open end."""
         lay = self.config.layout
-        return np.asarray(np.abs(positions[:, 0]) > lay.corridor_length / 2 + lay.exit_margin)
+        return np.asarray(np.abs(positions.real) > lay.corridor_length / 2 + lay.exit_margin)
 
     def steering_targets(self, positions: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """Walkers outside the corridor whose goal lies in it aim into its nearer mouth first.
