@@ -26,7 +26,13 @@ to one frame (0.4 s) old when read. Remaining differences from the anchors:
 - Pedestrians are pymunk bodies driven by RVO2 velocities (bodies can push; contacts resolved by
   the physics) where the anchors move them kinematically by the ORCA velocity.
 - CrowdNav++ draws the robot's start and goal uniformly in the square of half-width 6 sqrt(2) m,
-  at least 6 m apart; here the robot crosses the circle, (0, -r) to (0, r) (17 m at r = 6 sqrt(2)).
+  at least 6 m apart (``crowd_sim/envs/crowd_sim.py``, commit 9a860be); here the robot crosses
+  the circle, (0, -r) to (0, r) (17 m at r = 6 sqrt(2)), through the centre where the 20 humans
+  converge: a harder test than the anchor's. The 12 m x 12 m arena bounds nothing here (no walls
+  in either).
+- CrowdNav's and CrowdNav++'s ORCA-as-robot baselines are their own implementations (RVO2 with
+  the robot among the visible humans); ours (planner ``orca``) follows the same recipe on pyrvo
+  with CrowdNav's constants (safety space 0).
 - CrowdNav++ predicts 5 steps of 0.25 s (1.25 s) with its GST network; the forecasters here give
   12 frames of 0.4 s (4.8 s).
 - The 5 m sensor range hides humans by centre distance; CrowdNav++ keeps invisible humans' last

@@ -115,17 +115,21 @@ def shipped_agents() -> list[tuple[str, str, str]]:
 def all_cells() -> list[Cell]:
     """Every cell, in the order they run: cheap and decisive ones first.
 
-    The two protocols' reactive planners and their gnn/none rows, then the oracle and
-    constant-velocity rows, then the replay column; shipped agents before all of them.
+    The two protocols' reactive planners; the predictive planner with every forecaster at 20
+    humans; gnn and none rows of both forecast-using planners; the remaining oracle and
+    constant-velocity rows; then the replay column; shipped agents before all of them.
     """
     protocols = ("CrowdNav++", "CrowdNav")
     cells = [Cell(c, p, "none") for c in protocols for p in REACTIVE_PLANNERS]
+    first = ("gnn", "none")
     for column in protocols:
-        for forecaster in ("gnn", "none"):
-            cells += [Cell(column, planner, forecaster) for planner in FORECAST_PLANNERS]
+        cells += [Cell(column, "predictive", f) for f in FORECASTERS if column == "CrowdNav++"]
+        cells += [Cell(column, "predictive", f) for f in first if column != "CrowdNav++"]
+        cells += [Cell(column, "mpc", f) for f in first]
     for column in protocols:
-        for forecaster in ("oracle", "constant_velocity"):
-            cells += [Cell(column, planner, forecaster) for planner in FORECAST_PLANNERS]
+        rest = [f for f in FORECASTERS if f not in first]
+        cells += [Cell(column, p, f) for f in rest for p in FORECAST_PLANNERS]
+    cells = list(dict.fromkeys(cells))  # each cell once, first position kept
     replay = "Replay zara1"
     cells += [Cell(replay, p, "none") for p in REACTIVE_PLANNERS]
     cells += [Cell(replay, p, f) for f in FORECASTERS for p in FORECAST_PLANNERS]
@@ -211,7 +215,9 @@ def column_table(column: str, cells: Sequence[Cell]) -> list[str]:
         if data is None:
             missing.append(cell.label)
             continue
-        metrics = data["metrics"]
+        metrics = dict(data["metrics"])
+        if cell.forecaster == "none":  # no forecast: nothing to intrude into, nothing to score
+            metrics["intrusion_ratio"] = None
         row = [format_cell(metrics, key, fmt) for key, _, fmt in REPORT_COLUMNS]
         lines.append(f"| {cell.label} | {data['episodes']} | " + " | ".join(row) + " |")
     if missing:

@@ -200,6 +200,7 @@ def train_agent(
     env.seed(seed)
     kwargs = dict(algo_kwargs or {})
     if tensorboard:
+        _require_tensorboard()
         kwargs.setdefault("tensorboard_log", str(out / "tb"))
     resume = _latest_checkpoint(out / CHECKPOINT_DIR)
     done = 0
@@ -289,6 +290,19 @@ def train_ppo(
         tensorboard=False,
         command=command,
     )
+
+
+def _require_tensorboard() -> None:
+    """Raise a clear error naming the extra when TensorBoard logging cannot work."""
+    from crowdnav_geo.errors import MissingDependencyError
+
+    try:
+        import tensorboard  # noqa: F401
+    except ImportError as error:
+        raise MissingDependencyError(
+            'TensorBoard logging needs tensorboard: pip install "crowdnav-geo[tensorboard]" '
+            "(or pass --no-tensorboard)"
+        ) from error
 
 
 def _read_json(path: Path) -> dict[str, Any]:
