@@ -115,17 +115,17 @@ def shipped_agents() -> list[tuple[str, str, str]]:
 def all_cells() -> list[Cell]:
     """Every cell, in the order they run: cheap and decisive ones first.
 
-    The two protocols' reactive planners; the predictive planner with every forecaster at 20
-    humans; gnn and none rows of both forecast-using planners; the remaining oracle and
-    constant-velocity rows; then the replay column; shipped agents before all of them.
+    The protocols' reactive planners; at 20 humans both forecast-using planners with gnn, then the
+    predictive planner with every forecaster; the gnn and none rows at 5 humans; the remaining
+    oracle and constant-velocity rows; the replay column. Shipped agents come first.
     """
     protocols = ("CrowdNav++", "CrowdNav")
     cells = [Cell(c, p, "none") for c in protocols for p in REACTIVE_PLANNERS]
     first = ("gnn", "none")
+    cells += [Cell("CrowdNav++", p, "gnn") for p in FORECAST_PLANNERS]
+    cells += [Cell("CrowdNav++", "predictive", f) for f in ("none", "constant_velocity", "oracle")]
     for column in protocols:
-        cells += [Cell(column, "predictive", f) for f in FORECASTERS if column == "CrowdNav++"]
-        cells += [Cell(column, "predictive", f) for f in first if column != "CrowdNav++"]
-        cells += [Cell(column, "mpc", f) for f in first]
+        cells += [Cell(column, p, f) for f in first for p in FORECAST_PLANNERS]
     for column in protocols:
         rest = [f for f in FORECASTERS if f not in first]
         cells += [Cell(column, p, f) for f in rest for p in FORECAST_PLANNERS]
