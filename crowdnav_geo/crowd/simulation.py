@@ -539,6 +539,7 @@ class CrowdSimulation:
         out = np.zeros((steps, len(positions) - r, 2))
         acceleration = np.zeros(len(positions) - r, dtype=np.complex128)
         next_frame, frame, count = self._next_frame, 0, 0
+        seen = self._present.copy()
         while frame < steps:
             time = start + count * h
             behavior.update(AgentState(time, positions, velocities, r), rng)
@@ -567,6 +568,15 @@ class CrowdSimulation:
                         humans_p, humans_v = positions[r:], velocities[r:]
                         humans_v[kinematic] = (ahead[kinematic] - humans_p[kinematic]) / h
                         humans_p[kinematic] = ahead[kinematic]
+                    if behavior.changes_presence:  # exits and entries, as _update_presence
+                        present = behavior.present(time)
+                        if not np.array_equal(present, seen):
+                            left, entered = seen & ~present, ~seen & present
+                            humans_p, humans_v = positions[r:], velocities[r:]
+                            humans_p[left] = behavior.parked_positions()[left]
+                            humans_p[entered] = behavior.kinematic_positions(time)[entered]
+                            humans_v[left | entered] = 0.0
+                            seen = present.copy()
                     while records and frame < steps and next_frame <= time + _TIME_EPS_S:
                         alpha = (next_frame - (time - h)) / h
                         now = previous + alpha * (positions[r:] - previous)

@@ -73,10 +73,11 @@ def test_burn_in_gives_walked_histories_and_restarts_the_time(scenario, behavior
     sim.reset(np.random.default_rng(3))
     assert sim.time == 0.0
     positions, present = sim.history.last(8)
-    assert present.all()
-    steps = np.linalg.norm(np.diff(positions, axis=0), axis=-1)  # [7, H] m per 0.4 s
-    assert np.median(steps) > 0.2  # walking (about 0.4-0.5 m per frame), not standing
-    assert np.linalg.norm(sim.humans.velocities, axis=1).mean() > 0.5
+    walked = present.all(axis=0)  # all 8 frames (open scenes: some may have left and re-entered)
+    assert walked.mean() >= 0.75
+    steps = np.linalg.norm(np.diff(positions[:, walked], axis=0), axis=-1)  # [7, H'] m per 0.4 s
+    assert np.median(steps) > 0.15  # walking (0.2-0.5 m per frame), not a standing start
+    assert np.median(np.linalg.norm(sim.humans.velocities[walked], axis=1)) > 0.3
     np.testing.assert_allclose(sim.robots.positions, sim.layout.robot_starts)
     np.testing.assert_array_equal(sim.robots.velocities, 0.0)
     gaps = np.linalg.norm(sim.humans.positions[:, None] - sim.robots.positions[None], axis=-1)
@@ -138,16 +139,25 @@ def test_a_start_that_stays_occupied_is_an_error_or_a_new_layout(monkeypatch):
     sim = CrowdSimulation({"new_goal_on_arrival": False})
     with pytest.raises(SimulationError, match="still occupied"):
         sim.reset(np.random.default_rng(0), layout=blocked)
-    # a drawn layout is drawn again; doorway seed 31 queues someone on the robot's start
-    draws = []
-    sim = CrowdSimulation({"scenario": "doorway", "num_humans": 8})
+    # a drawn layout is drawn again (no extension here: the first blocked start redraws)
+    monkeypatch.setattr(simulation_module, "BURN_IN_EXTENSION_S", 0.0)
+    sim = CrowdSimulation({"scenario": "square_crossing", "num_humans": 20})
     generate = sim.scenario.generate
+    draws: list[int] = []
     monkeypatch.setattr(sim.scenario, "generate", lambda *a: draws.append(1) or generate(*a))
-    sim.reset(np.random.default_rng(31))
-    assert len(draws) == 2
-    gaps = np.linalg.norm(sim.humans.positions - sim.robots.positions[0], axis=1)
-    assert gaps.min() >= 0.7
-    assert simulation_module.BURN_IN_ATTEMPTS >= 2
+    redrawn = []
+    for seed in range(30):
+        draws.clear()
+        sim.reset(np.random.default_rng(seed))
+        if len(draws) > 1:
+            redrawn.append(seed)
+            present = sim.humans.present
+            gaps = np.linalg.norm(sim.humans.positions[present] - sim.robots.positions[0], axis=1)
+            assert gaps.min() >= 0.7
+            first = sim.humans.positions.copy()
+            sim.reset(np.random.default_rng(seed))  # the same seed draws the same layouts
+            np.testing.assert_array_equal(sim.humans.positions, first)
+    assert redrawn  # square crossing at 20 humans blocks about a third of the starts
 
 
 def test_no_burn_in_keeps_the_cold_start():

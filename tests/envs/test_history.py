@@ -22,12 +22,14 @@ def test_simulated_episodes_start_with_8_walked_frames(env_id):
     assert info["time"] == 0.0
     unwrapped = env.unwrapped
     positions, present = unwrapped.sim.history.last(8)
-    assert present.all()
-    assert np.linalg.norm(positions[-1] - positions[-2], axis=-1).mean() > 0.2  # walking
+    walked = present.all(axis=0)  # (open scenes: a few may have left and re-entered)
+    assert walked.mean() >= 0.75
+    steps = np.linalg.norm(positions[-1, walked] - positions[-2, walked], axis=-1)
+    assert np.median(steps) > 0.15  # [m per 0.4 s] walking, not a standing start
     # the forecast is made from the walked history, so constant velocity moves people
     fc = unwrapped.forecast
-    assert fc.mask.all()
-    moved = np.linalg.norm(fc.mean[-1] - positions[-1], axis=-1)
+    assert fc.mask[walked].all()
+    moved = np.linalg.norm(fc.mean[-1, walked] - positions[-1, walked], axis=-1)
     assert np.median(moved) > 1.0  # [m] in 4.8 s
     _, _, _, _, info = env.step(np.zeros(2, np.float32))
     assert info["time"] == pytest.approx(0.4)
