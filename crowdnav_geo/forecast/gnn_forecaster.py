@@ -212,7 +212,9 @@ class GNNForecaster(Forecaster):
             if self.numpy_graphs and numpy_graph_supported(self.graph):
                 steps = np.zeros_like(history)
                 np.subtract(history[:, 1:], history[:, :-1], out=steps[:, 1:])
-                adjacency = complete_inverse_graphs(history, None if everyone else mask)
+                adjacency = complete_inverse_graphs(
+                    history, None if everyone else mask, self.graph.kernel_on
+                )
                 nodes, graphs = torch.from_numpy(steps), torch.from_numpy(adjacency)
             else:
                 positions = torch.from_numpy(history)

@@ -1,11 +1,13 @@
-"""The Social-STGCNN graph (``complete`` + ``inverse`` on displacements) in numpy, for inference.
+"""The ``complete`` + ``inverse`` graphs (Social-STGCNN's) in numpy, for inference.
 
 :func:`crowdnav_geo.forecast.graphs.build_graphs` builds every registered graph with torch; for one
 small scene its ~30 tensor operations cost more than the network they feed. This module computes
-the default graph, the one the shipped weights use, with the same float64 arithmetic in the same
-order on numpy arrays (about a third of the operations, each several times cheaper at this size):
-positions and displacements rounded to :data:`~crowdnav_geo.forecast.graphs.GRAPH_DECIMALS`,
-K_ij = 1 / ||dp_i - dp_j|| (0 for equal displacements and on the diagonal),
+the graphs the shipped weights use, ``complete`` + ``inverse`` with the kernel on displacements
+(the paper's) or on positions, with the same float64 arithmetic in the same order on numpy arrays
+(about a third of the operations, each several times cheaper at this size): positions and
+displacements rounded to :data:`~crowdnav_geo.forecast.graphs.GRAPH_DECIMALS`,
+K_ij = 1 / ||x_i - x_j|| (0 for equal points and on the diagonal) with x the displacement dp or the
+position p,
 A = I - D^-1/2 (K + I) D^-1/2, zero rows and columns for padded pedestrians, returned as float32.
 ``tests/forecast/test_graphs_numpy.py`` checks it against ``build_graphs``.
 """
@@ -21,31 +23,34 @@ _SCALE = 10.0**GRAPH_DECIMALS
 
 def numpy_graph_supported(config: GraphConfig) -> bool:
     """Whether :func:`complete_inverse_graphs` builds ``config``'s graph."""
-    return (
-        config.graph == "complete"
-        and config.kernel == "inverse"
-        and config.kernel_on == "displacements"
-    )
+    return config.graph == "complete" and config.kernel == "inverse"
 
 
-def complete_inverse_graphs(history: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
+def complete_inverse_graphs(
+    history: np.ndarray, mask: np.ndarray | None = None, kernel_on: str = "displacements"
+) -> np.ndarray:
     """Normalised ``complete`` + ``inverse`` adjacency of every observed step.
 
     Args:
         history: float [B, T, P, 2] absolute positions [m]; padded slots may hold anything.
         mask: bool [B, P] real pedestrians, or None when all are.
+        kernel_on: ``displacements`` or ``positions``, as :class:`GraphConfig`.
 
     Returns:
-        float32 [B, T, P, P] A_t, equal to ``build_graphs(history, mask, GraphConfig())``.
+        float32 [B, T, P, P] A_t, equal to ``build_graphs(history, mask, GraphConfig(kernel_on=
+        kernel_on))``.
     """
     # Positions in units of 0.1 mm, rounded: P = rint(p * 1e4). ``build_graphs`` rounds the
     # displacement P_t / 1e4 - P_{t-1} / 1e4 again, which gives exactly (P_t - P_{t-1}) / 1e4 (the
     # difference of two integers is exact, and the float error before rounding is far below 0.5).
     units = np.rint(history.astype(np.float64) * _SCALE)
-    steps = np.zeros_like(units)
-    np.subtract(units[:, 1:], units[:, :-1], out=steps[:, 1:])
-    steps /= _SCALE
-    x, y = steps[..., 0], steps[..., 1]  # [B, T, P]
+    if kernel_on == "positions":
+        points = units / _SCALE
+    else:
+        points = np.zeros_like(units)
+        np.subtract(units[:, 1:], units[:, :-1], out=points[:, 1:])
+        points /= _SCALE
+    x, y = points[..., 0], points[..., 1]  # [B, T, P]
     dx = x[..., :, None] - x[..., None, :]
     dy = y[..., :, None] - y[..., None, :]
     dx *= dx

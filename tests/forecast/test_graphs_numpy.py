@@ -10,7 +10,7 @@ import torch
 
 from crowdnav_geo.forecast.base import forecast_from_gaussians, forecast_from_steps
 from crowdnav_geo.forecast.datasets import split_windows
-from crowdnav_geo.forecast.gnn_forecaster import GNNForecaster
+from crowdnav_geo.forecast.gnn_forecaster import GNNForecaster, LoopGNNForecaster
 from crowdnav_geo.forecast.graphs import GraphConfig, build_graphs
 from crowdnav_geo.forecast.graphs_numpy import complete_inverse_graphs, numpy_graph_supported
 
@@ -28,12 +28,14 @@ def _scenes(rng: np.random.Generator, batch: int, peds: int) -> tuple[np.ndarray
     return np.where(mask[:, None, :, None], history, 0.0).astype(np.float32), mask
 
 
+@pytest.mark.parametrize("kernel_on", ["displacements", "positions"])
 @pytest.mark.parametrize(("batch", "peds"), [(1, 1), (1, 10), (4, 7), (16, 20)])
-def test_numpy_graph_equals_build_graphs(batch: int, peds: int) -> None:
+def test_numpy_graph_equals_build_graphs(batch: int, peds: int, kernel_on: str) -> None:
     history, mask = _scenes(np.random.default_rng(batch * 100 + peds), batch, peds)
+    config = GraphConfig(kernel_on=kernel_on)  # type: ignore[arg-type]
     for use in (np.ones_like(mask), mask):
-        ours = complete_inverse_graphs(history, use)
-        reference = build_graphs(torch.from_numpy(history), torch.from_numpy(use), GraphConfig())
+        ours = complete_inverse_graphs(history, use, kernel_on)
+        reference = build_graphs(torch.from_numpy(history), torch.from_numpy(use), config)
         assert ours.dtype == np.float32
         np.testing.assert_array_equal(ours, reference.numpy())
     np.testing.assert_array_equal(
@@ -52,16 +54,25 @@ def test_numpy_graph_on_recorded_windows(data_root: Path) -> None:
 
 def test_only_the_default_graph_takes_the_numpy_path() -> None:
     assert numpy_graph_supported(GraphConfig())
+    assert numpy_graph_supported(GraphConfig(kernel_on="positions"))
     assert not numpy_graph_supported(GraphConfig(graph="fov"))
     assert not numpy_graph_supported(GraphConfig(kernel="exp"))
-    assert not numpy_graph_supported(GraphConfig(kernel_on="positions"))
 
 
+@pytest.mark.parametrize("weights", ["paper", "loop_social_force"])
 @pytest.mark.parametrize("masked", [False, True])
-def test_lean_predict_equals_the_torch_path(masked: bool, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_lean_predict_equals_the_torch_path(
+    masked: bool, weights: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
     history, mask = _scenes(np.random.default_rng(3), 3, 9)
     use = mask if masked else None
-    forecaster = GNNForecaster()
+    # the paper's weights (kernel on displacements) and the loop variant's for simulated crowds
+    # (kernel on positions, residual from constant velocity)
+    if weights == "paper":
+        forecaster = GNNForecaster()
+    else:
+        forecaster = LoopGNNForecaster(weights="social_force")
+    assert numpy_graph_supported(forecaster.graph)
     lean = forecaster.predict(history, use)
     monkeypatch.setattr(GNNForecaster, "numpy_graphs", False)
     torch_path = forecaster.predict(history, use)
