@@ -131,7 +131,9 @@ def add_sweep_parser(commands: Any) -> None:
         formatter_class=HelpFormatter,
     )
     sweep.add_argument("--out", required=True, help="parent folder of the agent folders")
-    sweep.add_argument("--algos", nargs="+", default=["ppo"], choices=("ppo", "sac"))
+    sweep.add_argument(
+        "--algos", nargs="+", default=["ppo"], choices=("ppo", "sac"), help="algorithms swept"
+    )
     sweep.add_argument("--forecasters", nargs="+", default=["gnn"], help="env forecasters")
     sweep.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="training seeds")
     sweep.add_argument("--env", default="CrowdGeo-CrowdNav-v0", help="environment id")
