@@ -69,6 +69,7 @@ def connect(address: str | None, jobs: int | None) -> bool:
 def start_local(num_cpus: int, attempts: int = 3, **init_kwargs: Any) -> None:
     """Start a local Ray instance with ``num_cpus`` CPUs; retry a start that timed out.
 
+    Always a new instance (``address="local"``), even where ``ray start`` left a cluster behind.
     Trials run at the caller's priority (Ray lowers its workers' by ``nice 15`` by default, which
     starves them on a machine busy with other work). Ray gives its processes 30 s to register; on
     a loaded machine a start can miss that, and a second try usually succeeds.
@@ -77,7 +78,7 @@ def start_local(num_cpus: int, attempts: int = 3, **init_kwargs: Any) -> None:
     init_kwargs.setdefault("_system_config", {"worker_niceness": 0})
     for attempt in range(1, attempts + 1):
         try:
-            ray.init(num_cpus=num_cpus, include_dashboard=False, **init_kwargs)
+            ray.init(address="local", num_cpus=num_cpus, include_dashboard=False, **init_kwargs)
             return
         except Exception as error:
             ray.shutdown()
