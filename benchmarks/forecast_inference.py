@@ -1,20 +1,24 @@
 """Forecaster latency: one 10-pedestrian scene and 64 scenes in one call (graph included).
 
 Targets: <= 1 ms single scene, <= 5 ms for 64 scenes; the reference takes 14 ms for the
-graph plus 0.3 ms for the forward pass of one scene. Runs in a few seconds.
+graph plus 0.3 ms for the forward pass of one scene (timed beside ours by
+``benchmarks/peers/stgcnn_speed.py``). Columns: the whole ``predict`` call, and the parts it is
+made of (the graph it builds, the BatchNorm-folded network). Runs in a few seconds; ``uptime``'s
+load is printed beside each row.
 """
 
 from __future__ import annotations
 
 import argparse
+import subprocess
 
 import numpy as np
 import torch
 from _forecast_common import timed, write_results
 
-from crowdnav_geo.forecast import make_forecaster
-from crowdnav_geo.forecast.gnn_forecaster import predict_steps
-from crowdnav_geo.forecast.graphs import build_graphs
+from crowdnav_geo.forecast import available_forecasters, make_forecaster
+from crowdnav_geo.forecast.graphs import build_graphs, step_displacements
+from crowdnav_geo.forecast.graphs_numpy import complete_inverse_graphs, numpy_graph_supported
 from crowdnav_geo.scripting import output_folder, run_script, script_parser
 
 
@@ -32,60 +36,80 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def load_line() -> str:
+    """``uptime``'s load averages."""
+    try:
+        text = subprocess.run(["uptime"], capture_output=True, text=True, check=True).stdout
+        return text.split("load average:")[-1].strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "n/a"
+
+
 def main() -> None:
     args = build_parser().parse_args()
     output_folder(args.out)
     torch.set_num_threads(args.threads)
-    gnn = make_forecaster("gnn")
+    names = ("gnn_paper", "gnn") if "gnn_paper" in available_forecasters() else ("gnn",)
     rows, data = [], {"threads": args.threads, "repeats": args.repeats, "cases": []}
-    cases = [
-        ("gnn, 1 scene x 10 peds", 1, 10, 1.0, 14.3),
-        ("gnn, 64 scenes x 10 peds", 64, 10, 5.0, None),
-        ("gnn, 16 scenes x 20 peds", 16, 20, None, None),
-    ]
-    for label, batch, peds, target, reference in cases:
-        history = scenes(batch, peds)
-        single = history[0] if batch == 1 else history
-        full = timed(lambda single=single: gnn.predict(single), args.repeats) * 1e3
-        tensor = torch.from_numpy(history)
-        mask = torch.ones(batch, peds, dtype=torch.bool)
-        with torch.inference_mode():
-            graph_ms = (
-                timed(lambda t=tensor, m=mask: build_graphs(t, m, gnn.graph), args.repeats) * 1e3
-            )
-            net_ms = (
-                timed(
-                    lambda t=tensor, m=mask: predict_steps(gnn.model, gnn.graph, t, m), args.repeats
+    sizes = [(1, 10, 1.0, 14.3), (64, 10, 5.0, None), (16, 20, None, None)]
+    for name in names:
+        gnn = make_forecaster(name)
+        fused = gnn.fused_model()  # type: ignore[attr-defined]
+        for batch, peds, target, reference in sizes:
+            history = scenes(batch, peds)
+            single = history[0] if batch == 1 else history
+            full = timed(lambda single=single, f=gnn: f.predict(single), args.repeats) * 1e3
+            tensor = torch.from_numpy(history)
+            mask = torch.ones(batch, peds, dtype=torch.bool)
+            if numpy_graph_supported(gnn.graph):  # type: ignore[attr-defined]
+                on = gnn.graph.kernel_on  # type: ignore[attr-defined]
+                graph_ms = (
+                    timed(
+                        lambda h=history, on=on: complete_inverse_graphs(h, None, on), args.repeats
+                    )
+                    * 1e3
                 )
-                * 1e3
+            else:
+                graph_ms = (
+                    timed(lambda t=tensor, m=mask, g=gnn.graph: build_graphs(t, m, g), args.repeats)
+                    * 1e3
+                )  # type: ignore[attr-defined]
+            with torch.inference_mode():
+                nodes = step_displacements(tensor).permute(0, 3, 1, 2)
+                adjacency = build_graphs(tensor, mask, gnn.graph)  # type: ignore[attr-defined]
+                net_ms = (
+                    timed(lambda n=nodes, a=adjacency, f=fused: f(n, a, None), args.repeats) * 1e3
+                )
+            median = float(np.median(full))
+            met = "-" if target is None else ("yes" if median <= target else "NO")
+            label = f"{name}, {batch} scene{'s' if batch > 1 else ''} x {peds} peds"
+            rows.append(
+                [
+                    label,
+                    f"{median:.3f}",
+                    f"{np.percentile(full, 90):.3f}",
+                    f"{np.median(graph_ms):.3f}",
+                    f"{np.median(net_ms):.3f}",
+                    "-" if target is None else f"<= {target}",
+                    met,
+                    "-" if reference is None else f"{reference} (14 graph + 0.3 forward)",
+                    load_line(),
+                ]
             )
-        median = float(np.median(full))
-        met = "-" if target is None else ("yes" if median <= target else "NO")
-        rows.append(
-            [
-                label,
-                f"{median:.3f}",
-                f"{np.percentile(full, 90):.3f}",
-                f"{np.median(graph_ms):.3f}",
-                f"{np.median(net_ms):.3f}",
-                "-" if target is None else f"<= {target}",
-                met,
-                "-" if reference is None else f"{reference} (14 graph + 0.3 forward)",
-            ]
-        )
-        data["cases"].append(
-            {
-                "case": label,
-                "batch": batch,
-                "peds": peds,
-                "predict_ms_median": median,
-                "predict_ms_p90": float(np.percentile(full, 90)),
-                "graph_ms_median": float(np.median(graph_ms)),
-                "graph_plus_network_ms_median": float(np.median(net_ms)),
-                "target_ms": target,
-                "reference_ms": reference,
-            }
-        )
+            data["cases"].append(
+                {
+                    "case": label,
+                    "batch": batch,
+                    "peds": peds,
+                    "predict_ms_median": median,
+                    "predict_ms_p90": float(np.percentile(full, 90)),
+                    "graph_ms_median": float(np.median(graph_ms)),
+                    "fused_network_ms_median": float(np.median(net_ms)),
+                    "target_ms": target,
+                    "reference_ms": reference,
+                    "uptime_load": rows[-1][-1],
+                }
+            )
     for name in ("constant_velocity", "linear"):
         forecaster = make_forecaster(name)
         history = scenes(64, 10)
@@ -100,6 +124,7 @@ def main() -> None:
                 "-",
                 "-",
                 "-",
+                load_line(),
             ]
         )
         data["cases"].append({"case": f"{name} 64x10", "predict_ms_median": float(np.median(ms))})
@@ -111,11 +136,12 @@ def main() -> None:
             "case",
             "predict median [ms]",
             "p90 [ms]",
-            "graph only [ms]",
-            "graph + network [ms]",
+            "its graph [ms]",
+            "its fused network [ms]",
             "target [ms]",
             "met",
             "reference [ms]",
+            "load (1, 5, 15 min)",
         ],
         rows,
         data,
