@@ -243,6 +243,7 @@ def test_test_split_ade_does_not_depend_on_graph_precision(
         "float64 decimals": _graphs_of_recorded_decimals,
     }
     results = {}
+    monkeypatch.setattr(GNNForecaster, "numpy_graphs", False)  # every graph via build_graphs
     for graph in (GraphConfig(), GraphConfig(graph="fov")):
         for name, builder in builders.items():
             monkeypatch.setattr(gnn_forecaster, "build_graphs", builder)
