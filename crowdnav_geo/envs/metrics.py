@@ -45,9 +45,10 @@ class EpisodeMetrics:
         self.discomfort_steps = 0
         self.intrusion_steps = 0
         self._pending: deque[tuple[int, HumanForecast, np.ndarray | None]] = deque()
-        # ring buffers of the last 12 true frames; frame g (1-based) lives in slot (g - 1) % 12
-        self._truth: np.ndarray | None = None  # [12, H, 2] m
-        self._truth_present: np.ndarray | None = None  # bool [12, H]
+        # ring buffers of the last 12 true frames; frame g (1-based) lives in slots (g - 1) % 12
+        # and that + 12, so that any 12 consecutive frames are one slice (no gather to score)
+        self._truth: np.ndarray | None = None  # [24, H, 2] m
+        self._truth_present: np.ndarray | None = None  # bool [24, H]
         self._frame = 0
         self.forecasts_scored = 0
         self.pairs_scored = 0
@@ -79,12 +80,12 @@ class EpisodeMetrics:
             self._frame += 1
             return
         if self._truth is None or self._truth.shape[1] != len(present):
-            self._truth = np.zeros((PRED_FRAMES, len(present), 2))
-            self._truth_present = np.zeros((PRED_FRAMES, len(present)), dtype=bool)
+            self._truth = np.zeros((2 * PRED_FRAMES, len(present), 2))
+            self._truth_present = np.zeros((2 * PRED_FRAMES, len(present)), dtype=bool)
         assert self._truth_present is not None
         slot = self._frame % PRED_FRAMES
-        self._truth[slot] = positions
-        self._truth_present[slot] = present
+        self._truth[slot] = self._truth[slot + PRED_FRAMES] = positions
+        self._truth_present[slot] = self._truth_present[slot + PRED_FRAMES] = present
         self._frame += 1
         while self._pending and self._pending[0][0] + PRED_FRAMES <= self._frame:
             made_at, forecast, seen = self._pending.popleft()
@@ -104,15 +105,17 @@ class EpisodeMetrics:
     def _score(self, forecast: HumanForecast, made_at: int, seen: np.ndarray | None) -> None:
         """Score a forecast made at frame ``made_at`` against frames made_at + 1 .. made_at + 12."""
         assert self._truth is not None and self._truth_present is not None
-        slots = (made_at + np.arange(PRED_FRAMES)) % PRED_FRAMES
-        valid = forecast.mask & self._truth_present[slots].all(axis=0)
-        if not valid.any():
+        start = made_at % PRED_FRAMES  # frames made_at + 1 .. made_at + 12, oldest first
+        truth = self._truth[start : start + PRED_FRAMES]  # [12, H, 2]
+        valid = forecast.mask & self._truth_present[start : start + PRED_FRAMES].all(axis=0)
+        count = np.count_nonzero(valid)
+        if not count:
             return
-        truth = self._truth[slots][:, valid]  # [12, M, 2]
+        truth = truth[:, valid]  # [12, M, 2]; gathered even for all (the sums' order follows it)
         gap = forecast.mean[:, valid] - truth
         errors = np.sqrt(np.einsum("kmi,kmi->km", gap, gap))  # [12, M]
         self.forecasts_scored += 1
-        self.pairs_scored += int(valid.sum())
+        self.pairs_scored += count
         ade, fde = errors.mean(axis=0), errors[-1]
         self._ade_sum += float(ade.sum())
         self._fde_sum += float(fde.sum())
@@ -127,7 +130,7 @@ class EpisodeMetrics:
             )  # [S, 12, M]
             self._min_ade_sum += float(sample_errors.mean(axis=1).min(axis=0).sum())
             self._min_fde_sum += float(sample_errors[:, -1].min(axis=0).sum())
-            self._sampled_pairs += int(valid.sum())
+            self._sampled_pairs += count
 
     @property
     def ade(self) -> float:
