@@ -309,7 +309,9 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
         frames = self.sim.history.frames_appended
         self._forecast_due = frames != self._frames_seen
         self._frames_seen = frames
-        if self._forecast_due:
+        if self._forecast_due and not self._metrics.needs_frames:
+            self._metrics.skip_frame()  # no forecast to score (always with ``none``)
+        elif self._forecast_due:
             positions, present = self.sim.history.last(1)
             self._metrics.record_frame(np.asarray(positions[0]), np.asarray(present[0]))
 

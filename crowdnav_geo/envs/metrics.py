@@ -74,6 +74,17 @@ class EpisodeMetrics:
         if intruded:
             self.intrusion_steps += 1
 
+    @property
+    def needs_frames(self) -> bool:
+        """Whether a forecast awaits scoring (else :meth:`skip_frame` may replace record_frame)."""
+        return bool(self._pending)
+
+    def skip_frame(self) -> None:
+        """Count a new forecaster frame while no forecast awaits scoring (no positions needed)."""
+        if self._pending:
+            raise RuntimeError("skip_frame with forecasts awaiting their true frames")
+        self._frame += 1
+
     def record_frame(self, positions: np.ndarray, present: np.ndarray) -> None:
         """Add the true positions [H, 2] m at a new forecaster frame; score due forecasts."""
         if not self._pending:  # a forecast made from now on is scored on later frames only
