@@ -1,0 +1,119 @@
+"""Where a simulation step goes at small crowds: per-step and per-sub-step costs, in CPU time.
+
+``CrowdSimulation`` circle crossing (social force, 1 robot standing), default physics: one 0.4 s
+step = 4 pymunk sub-steps of 0.1 s with the social force evaluated on each. The step is timed
+whole, then again with its parts wrapped so that each call adds its time to a bucket: the
+behaviour's per-step ``update``, the force evaluations (``write_forces``), the pymunk sub-steps
+with their batched reads and writes (``World.advance``), the presence checks, the command check and
+the history frames. "The rest" is the step's own loops and bookkeeping plus the wrappers' cost.
+Times are process CPU time (``time.process_time``), so that other load on the machine inflates
+them less than wall time.
+
+Run: ``python benchmarks/sim_step_breakdown.py --out docs/results`` (writes
+``sim_step_breakdown.{md,json}``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import time
+from typing import Any
+
+import numpy as np
+
+from crowdnav_geo.crowd import CrowdSimulation
+from crowdnav_geo.io import atomic_write_json, atomic_write_text
+from crowdnav_geo.scripting import command_line, output_folder, run_script, script_parser
+
+
+def timed_parts(sim: CrowdSimulation, names: dict[str, tuple[Any, str]]) -> dict[str, float]:
+    """Wrap the named methods of live objects so that each call adds its CPU time to a bucket."""
+    buckets = dict.fromkeys(names, 0.0)
+    clock = time.process_time
+    for key, (owner, attribute) in names.items():
+        method = getattr(owner, attribute)
+
+        def wrapper(*args: Any, _method: Any = method, _key: str = key, **kwargs: Any) -> Any:
+            start = clock()
+            try:
+                return _method(*args, **kwargs)
+            finally:
+                buckets[_key] += clock() - start
+
+        setattr(owner, attribute, wrapper)
+    return buckets
+
+
+def breakdown(humans: int, steps: int) -> dict[str, float]:
+    """CPU microseconds per step of a step and its parts at ``humans`` pedestrians."""
+    sim = CrowdSimulation({"num_humans": humans})
+    sim.reset(np.random.default_rng(0))
+    command = np.zeros((1, 2))
+    for _ in range(50):
+        sim.step(command)
+    clock = time.process_time
+    start = clock()
+    for _ in range(steps):
+        sim.step(command)
+    bare = (clock() - start) / steps
+    world, behavior = sim._world, sim._behavior
+    buckets = timed_parts(
+        sim,
+        {
+            "behaviour update (per step)": (behavior, "update"),
+            "force evaluations": (behavior, "write_forces"),
+            "pymunk sub-steps + batch I/O": (world, "advance"),
+            "presence checks": (sim, "_update_presence"),
+            "command check": (sim, "_check_command"),
+            "history frames": (sim, "_record_frames"),
+        },
+    )
+    start = clock()
+    for _ in range(steps):
+        sim.step(command)
+    whole = (clock() - start) / steps
+    parts = {"whole step (unwrapped)": 1e6 * bare, "whole step (parts wrapped)": 1e6 * whole}
+    parts.update({key: 1e6 * seconds / steps for key, seconds in buckets.items()})
+    parts["the rest: loops, bookkeeping, wrappers"] = 1e6 * (whole - sum(buckets.values()) / steps)
+    parts["sub-steps per step"] = float(sim.config.physics_substeps)
+    parts["force evaluations per step"] = float(sim.config.force_updates)
+    return parts
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The script's options."""
+    parser = script_parser(__doc__, out=True)
+    parser.add_argument("--humans", type=int, nargs="+", default=[5, 20], help="crowd sizes")
+    parser.add_argument("--steps", type=int, default=5000, help="timed steps per crowd size")
+    return parser
+
+
+def main() -> None:
+    args = build_parser().parse_args()
+    out = output_folder(args.out) / "sim_step_breakdown.json"
+    command = command_line("benchmarks/sim_step_breakdown.py")
+    results = {str(h): breakdown(h, args.steps) for h in args.humans}
+    load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    keys = list(next(iter(results.values())))
+    header = "| part [us CPU per step] | " + " | ".join(f"{h} humans" for h in results) + " |"
+    lines = [header, "|---|" + "---:|" * len(results)]
+    for key in keys:
+        lines.append(f"| {key} | " + " | ".join(f"{r[key]:.1f}" for r in results.values()) + " |")
+    table = "\n".join(lines)
+    print(table)
+    atomic_write_text(
+        out.with_suffix(".md"),
+        "# Where a simulation step goes\n\n"
+        f"`{command}`: social-force circle crossing, 1 robot standing, default physics (4 "
+        "sub-steps of 0.1 s, the force evaluated on each); process CPU time over "
+        f"{args.steps} steps, each part summed over its calls during real steps; `uptime` at "
+        f"the end: `{load}`.\n\n"
+        f"{table}\n",
+    )
+    atomic_write_json(out, {"command": command, "uptime": load, "results_us": results})
+    print(f"wrote {out} and {out.with_suffix('.md')}")
+
+
+if __name__ == "__main__":
+    run_script(main)
