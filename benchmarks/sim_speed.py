@@ -21,6 +21,7 @@ import gc
 import logging
 import platform
 import statistics
+import subprocess
 import tempfile
 import time
 from collections.abc import Callable
@@ -360,10 +361,16 @@ def main() -> None:
         f"{r['coarse_best_ratio']:.1f}x |"
         for r in rows
     ]
+    load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     lines += [
+        "",
+        f"`uptime` after the timing: `{load}`.",
         "",
         f"Memory (default preset): {memory_line(memory)}. `--memory-steps 1000000` runs the "
         "long check.",
+        "",
+        "Where a step goes at 5 and 20 humans (force evaluations, pymunk sub-steps, presence "
+        "checks, ...): [sim_step_breakdown.md](sim_step_breakdown.md).",
     ]
     markdown_path = json_path.with_suffix(".md")
     atomic_write_text(markdown_path, "\n".join(lines) + "\n")
