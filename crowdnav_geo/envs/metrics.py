@@ -119,7 +119,7 @@ class EpisodeMetrics:
         start = made_at % PRED_FRAMES  # frames made_at + 1 .. made_at + 12, oldest first
         truth = self._truth[start : start + PRED_FRAMES]  # [12, H, 2]
         valid = forecast.mask & self._truth_present[start : start + PRED_FRAMES].all(axis=0)
-        count = np.count_nonzero(valid)
+        count = int(np.count_nonzero(valid))
         if not count:
             return
         truth = truth[:, valid]  # [12, M, 2]; gathered even for all (the sums' order follows it)
