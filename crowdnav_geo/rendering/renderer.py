@@ -40,6 +40,8 @@ PALETTE = (
 #: Forecast frames (1-based, of 12) that get an uncertainty ellipse; means are drawn for all.
 ELLIPSE_FRAMES = (4, 8, 12)
 ELLIPSE_POINTS = 24
+#: [m] a trail step longer than this is a jump (an exit and re-entry), not walking: not drawn.
+TRAIL_JUMP_M = 2.0
 LEGEND_BACKGROUND = (255, 255, 255, 215)
 LEGEND_BORDER = (170, 170, 170)
 #: Lengths a scale bar may show [m]; the longest that fits in SCALE_BAR_MAX_PX is drawn.
@@ -197,11 +199,23 @@ class CrowdRenderer:
         if trails.ndim != 3 or trails.shape[0] < 2:
             return
         pixels = self.to_pixels(trails)
+        # a trail breaks where the pedestrian was absent or jumped (left and re-entered the scene)
+        jumps = np.linalg.norm(np.diff(trails, axis=0), axis=-1) > TRAIL_JUMP_M  # [T - 1, H]
+        linked = present[1:] & present[:-1] & ~jumps
         for h in range(trails.shape[1]):
-            points = [tuple(p) for p in pixels[present[:, h], h]]
-            if len(points) >= 2:
-                color = _fade(PALETTE[h % len(PALETTE)], 0.5)
-                self.pygame.draw.lines(canvas, color, False, points, 2)
+            color = _fade(PALETTE[h % len(PALETTE)], 0.5)
+            run: list[tuple[float, float]] = []
+            for t in range(trails.shape[0]):
+                if run and not linked[t - 1, h]:
+                    self._draw_polyline(canvas, color, run)
+                    run = []
+                if present[t, h]:
+                    run.append(tuple(pixels[t, h]))
+            self._draw_polyline(canvas, color, run)
+
+    def _draw_polyline(self, canvas: Any, color: tuple[int, int, int], points: list[Any]) -> None:
+        if len(points) >= 2:
+            self.pygame.draw.lines(canvas, color, False, points, 2)
 
     def _draw_forecasts(self, canvas: Any, overlay: Any, scene: Mapping[str, Any]) -> None:
         mean = scene.get("forecast_mean")

@@ -9,7 +9,12 @@ import numpy as np
 
 import crowdnav_geo  # noqa: F401
 from crowdnav_geo.rendering import save_gif
-from crowdnav_geo.rendering.renderer import ROBOT_COLOR, CrowdRenderer, ellipse_outline
+from crowdnav_geo.rendering.renderer import (
+    BACKGROUND,
+    ROBOT_COLOR,
+    CrowdRenderer,
+    ellipse_outline,
+)
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
@@ -120,3 +125,29 @@ def test_legend_avoids_the_goal_and_the_robot():
     for point in (scene["goal"], scene["robot"]):
         px, py = renderer.to_pixels(np.asarray(point))
         assert not (x <= px <= x + w and y <= py <= y + h)
+
+
+def test_trails_break_where_a_pedestrian_left_and_reentered():
+    trails = np.array([[[-3.0, 0.5]], [[-2.8, 0.5]], [[1e4, 1e4]], [[3.0, 0.5]], [[3.2, 0.5]]])
+    scene = {
+        "walls": None,
+        "humans": np.array([[3.2, 0.5]]),
+        "human_radii": np.array([0.3]),
+        "human_present": np.array([True]),
+        "trails": trails,
+        "trail_present": np.array([[True], [True], [False], [True], [True]]),
+        "robot": np.array([0.0, -4.0]),
+        "robot_radius": 0.3,
+        "heading": 0.0,
+        "goal": np.array([0.0, 4.0]),
+        "goal_tolerance": 0.3,
+        "time": 0.0,
+    }
+    renderer = CrowdRenderer("rgb_array", legend=False)
+    frame = renderer.render(scene)
+    assert frame is not None
+    for x in (-2.9, 3.1):  # the two walked pieces are drawn
+        px, py = np.round(renderer.to_pixels(np.array([x, 0.5]))).astype(int)
+        assert tuple(frame[py, px]) != BACKGROUND
+    px, py = np.round(renderer.to_pixels(np.array([0.0, 0.5]))).astype(int)
+    assert tuple(frame[py, px]) == BACKGROUND  # no line across the gap
