@@ -296,14 +296,29 @@ def predict_batch(
     return results
 
 
+#: Look-ahead positions this far from the origin [m] are parked (the pedestrian left the scene).
+PARKED_BEYOND_M = 5.0e3
+
+
 def oracle_forecast(future: np.ndarray, mask: np.ndarray) -> HumanForecast:
     """Wrap the simulation's look-ahead as a zero-uncertainty forecast.
+
+    A pedestrian the look-ahead sees leaving the scene within the horizon is held at its last
+    look-ahead position in the scene (the look-ahead parks it far away, and it may not leave at
+    all in the real, contact-resolving simulation).
 
     Args:
         future: [12, H, 2] human positions [m] at the next 12 forecaster frames.
         mask: bool [H] humans present now.
     """
-    mean = np.where(mask[None, :, None], future[:PRED_FRAMES], 0.0)
+    future = np.array(future[:PRED_FRAMES], dtype=np.float64)
+    parked = np.abs(future).max(axis=-1) > PARKED_BEYOND_M  # [12, H]
+    if parked.any():
+        frame_index = np.arange(PRED_FRAMES)[:, None]
+        last_in = np.maximum.accumulate(np.where(parked, -1, frame_index), axis=0)
+        held = future[np.maximum(last_in, 0), np.arange(future.shape[1])[None, :]]
+        future = np.where((parked & (last_in >= 0))[..., None], held, future)
+    mean = np.where(mask[None, :, None], future, 0.0)
     humans = mask.shape[0]
     return HumanForecast(
         mean=mean,

@@ -107,7 +107,13 @@ def test_oracle_forecast_equals_the_future(humans, exact_frames):
     for _ in range(12):
         env.step(np.zeros(2, np.float32))
         actual.append(env.unwrapped.state.human_positions.copy())
-    np.testing.assert_allclose(predicted[:exact_frames], np.stack(actual)[:exact_frames], atol=1e-6)
+    actual = np.stack(actual)
+    in_scene = np.abs(actual).max(axis=-1) < 5.0e3  # a pedestrian that left is parked far away
+    np.testing.assert_allclose(
+        predicted[:exact_frames][in_scene[:exact_frames]],
+        actual[:exact_frames][in_scene[:exact_frames]],
+        atol=1e-6,
+    )
     env.close()
 
 

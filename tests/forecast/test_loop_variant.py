@@ -118,3 +118,16 @@ def test_a_pedestrian_that_re_entered_has_only_its_new_walk_as_history() -> None
     # the old walk is gone: the new one is extrapolated backwards at its own velocity
     np.testing.assert_allclose(filled[:, 1, 1], (np.arange(8) - 4) * 0.5)
     np.testing.assert_allclose(filled[:, 1, 0], 0.0)
+
+
+def test_oracle_holds_a_pedestrian_the_lookahead_parks() -> None:
+    from crowdnav_geo.envs.forecasting import oracle_forecast
+
+    future = np.zeros((12, 2, 2))
+    future[:, 0, 0] = np.arange(12) * 0.5
+    future[7:, 0] = [1.0e4, 0.0]  # leaves after frame 6
+    future[:, 1, 1] = 1.0
+    forecast = oracle_forecast(future, np.array([True, True]))
+    np.testing.assert_allclose(forecast.mean[7:, 0], [[3.0, 0.0]] * 5)
+    np.testing.assert_allclose(forecast.mean[:7, 0, 0], np.arange(7) * 0.5)
+    np.testing.assert_allclose(forecast.mean[:, 1, 1], 1.0)
