@@ -14,6 +14,7 @@ import re
 import shlex
 import sys
 import tempfile
+import textwrap
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
@@ -32,6 +33,39 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescript
     A help text that already states its default (it contains "default"), and on/off flags, are
     shown as written.
     """
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        """Re-wrap paragraphs and list items to the terminal; keep 4-space indented lines as is."""
+        out: list[str] = []
+        chunk: list[str] = []
+        leads = ("", "")
+
+        def flush() -> None:
+            if chunk:
+                first, rest = indent + leads[0], indent + leads[1]
+                filled = " ".join(chunk)
+                out.extend(
+                    textwrap.wrap(filled, width, initial_indent=first, subsequent_indent=rest)
+                )
+                chunk.clear()
+
+        for line in text.splitlines():
+            item = re.match(r"(\s*)(?:[-*]|\d+\.)\s+", line)
+            if not line.strip():
+                flush()
+                out.append("")
+            elif line.startswith("    ") and not chunk:
+                out.append(indent + line)  # a command or code line
+            elif item:
+                flush()
+                leads = (item.group(1), " " * len(item.group(0)))
+                chunk.append(line.strip())
+            else:
+                if not chunk:
+                    leads = ("", "")
+                chunk.append(line.strip())
+        flush()
+        return "\n".join(out)
 
     def _get_help_string(self, action: argparse.Action) -> str | None:
         text = action.help or ""

@@ -41,6 +41,8 @@ def test_help_documents_every_option(name: str) -> None:
     for word in FORBIDDEN:
         assert word.lower() not in text.lower(), f"`{name} --help` mentions {word!r}"
     assert "``" not in text and ":class:" not in text, f"`{name} --help` shows reST markup"
+    body = text.split("\n\n", 1)[1]  # after the usage lines
+    assert max(map(len, body.splitlines())) <= 100, f"`{name} --help`: unwrapped description"
     formatter = parser._get_formatter()
     for action in parser._actions:
         if isinstance(action, argparse._HelpAction | argparse._VersionAction):
