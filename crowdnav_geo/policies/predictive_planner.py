@@ -44,7 +44,11 @@ class PredictivePlannerConfig:
     collision_weight: float = 50.0
     comfort_weight: float = 10.0
     comfort_distance: float = 0.3  # [m] desired clearance
-    uncertainty_scale: float = 1.0  # sigmas added to the desired clearance
+    # sigmas added to the desired clearance. 0 by measurement: with the gnn forecasts at 20
+    # social-force humans (CrowdGeo-v0, seeds 20000-20199) success is 0.970 at 0, 0.915 at 0.25
+    # and 0.795 at 1.0 (the margins make the robot wait until it times out); 0.955 vs 0.905 with
+    # ORCA humans. The mpc planner is the one that plans on the forecast's uncertainty.
+    uncertainty_scale: float = 0.0
     discount: float = 0.9  # gamma per frame: near-term conflicts matter more
 
 
