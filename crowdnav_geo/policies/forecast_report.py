@@ -312,10 +312,15 @@ def render_report(folder: str | os.PathLike[str]) -> str:
         "# Forecasts in the loop",
         "",
         "The predictive planner with each forecaster in its observation, on the same test "
-        "episodes per scene. Rates are over the episodes with 95 % Wilson intervals; intrusion "
-        "is the share of steps the robot spent inside a forecast human disc (see the env "
-        "docs); ADE/FDE [m] are the online mean-forecast errors of the forecaster driving "
-        "the episode, over every scored (forecast, pedestrian) pair.",
+        "episodes per scene. Rates are over the episodes with 95 % Wilson intervals. "
+        "Intrusion is the share of steps the robot spent inside a *forecast* human disc (the "
+        "env's definition), so it measures each forecaster against itself: `none` forecasts "
+        "nothing and has none by construction, and it is not comparable across rows. "
+        "ADE/FDE [m] are the online mean-forecast errors of the forecaster driving the "
+        "episode, over every scored (forecast, pedestrian) pair; the per-scene table below "
+        "scores every forecaster on the same histories. The oracle is the simulation's "
+        "contact-free look-ahead (replay: the recording), so it is not exact where contacts "
+        "or exits happen.",
         "",
     ]
     for scene in SCENES:
