@@ -8,6 +8,7 @@ python examples/sim_crowd.py --scenario replay_zara1 --reactive --plot zara1.png
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 import numpy as np
 
@@ -37,9 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main() -> None:
-    args = build_parser().parse_args()
-
+def simulate(args: argparse.Namespace) -> tuple[CrowdSimulation, dict[str, Any]]:
+    """Run the scenario; return the simulation and its tracks (humans, present, robot, hits)."""
     sim = CrowdSimulation(
         {
             "scenario": args.scenario,
@@ -57,40 +57,59 @@ def main() -> None:
             offset / np.maximum(distance, 1e-9) * np.minimum(args.speed, distance / sim.config.dt)
         )
         collisions += sim.step(command)
-        humans.append(sim.humans.positions)
-        present.append(sim.humans.present)
-        robots.append(sim.robots.positions)
+        humans.append(sim.humans.positions.copy())
+        present.append(sim.humans.present.copy())
+        robots.append(sim.robots.positions.copy())
+    tracks = {
+        "humans": np.array(humans),  # [T, H, 2] m
+        "present": np.array(present),  # bool [T, H]
+        "robot": np.array(robots)[:, 0],  # [T, 2] m
+        "collisions": collisions,
+    }
+    return sim, tracks
 
+
+def plot_trajectories(sim: CrowdSimulation, tracks: dict[str, Any], title: str) -> Any:
+    """A matplotlib figure of the walls, every pedestrian's track and the robot's, in metres."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axis = plt.subplots(figsize=(6, 6))
+    for (x0, y0), (x1, y1) in sim.walls:
+        axis.plot([x0, x1], [y0, y1], color="black", linewidth=2)
+    trail, seen = tracks["humans"], tracks["present"]
+    for i in range(trail.shape[1]):  # absent frames (exits, replay gaps) break the line
+        points = np.where(seen[:, i, None], trail[:, i], np.nan)
+        axis.plot(points[:, 0], points[:, 1], linewidth=1)
+    robot = tracks["robot"]
+    axis.plot(robot[:, 0], robot[:, 1], color="red", linewidth=2.5, label="robot")
+    goal = sim.robots.goals[0]
+    axis.plot(*goal, marker="x", color="red", markersize=10, linestyle="none", label="goal")
+    axis.plot([], [], color="gray", linewidth=1, label="pedestrians (one colour each)")
+    if len(sim.walls):
+        axis.plot([], [], color="black", linewidth=2, label="walls")
+    axis.set_xlabel("x [m]")
+    axis.set_ylabel("y [m]")
+    axis.set_title(title)
+    axis.set_aspect("equal")
+    axis.legend(loc="best", fontsize="small")
+    return figure
+
+
+def main() -> None:
+    args = build_parser().parse_args()
+    sim, tracks = simulate(args)
     print(f"{args.scenario}: {len(sim.humans.present)} pedestrians, {sim.time:.1f} s simulated")
     print(f"robot at {sim.robots.positions[0].round(2)}, goal {sim.robots.goals[0].round(2)}")
     kinds: dict[str, int] = {}
-    for collision in collisions:
+    for collision in tracks["collisions"]:
         kinds[collision.kind] = kinds.get(collision.kind, 0) + 1
     print("collisions:", kinds or "none")
-
     if args.plot:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        trail, seen = np.array(humans), np.array(present)
-        figure, axis = plt.subplots(figsize=(6, 6))
-        for (x0, y0), (x1, y1) in sim.walls:
-            axis.plot([x0, x1], [y0, y1], color="black", linewidth=2)
-        for i in range(trail.shape[1]):
-            points = np.where(seen[:, i, None], trail[:, i], np.nan)
-            axis.plot(points[:, 0], points[:, 1], linewidth=1)
-        robot = np.array(robots)[:, 0]
-        axis.plot(robot[:, 0], robot[:, 1], color="red", linewidth=2.5, label="robot")
-        goal = sim.robots.goals[0]
-        axis.plot(*goal, marker="x", color="red", markersize=10, linestyle="none", label="goal")
-        axis.plot([], [], color="gray", linewidth=1, label="pedestrians (one colour each)")
-        axis.set_xlabel("x [m]")
-        axis.set_ylabel("y [m]")
-        axis.set_title(f"{args.scenario}: {args.steps} steps of {sim.config.dt} s")
-        axis.set_aspect("equal")
-        axis.legend(loc="best", fontsize="small")
+        title = f"{args.scenario}: {args.steps} steps of {sim.config.dt} s"
+        figure = plot_trajectories(sim, tracks, title)
         with atomic_path(args.plot) as tmp:
             figure.savefig(tmp, dpi=100, format="png")
         print(f"saved {args.plot}")

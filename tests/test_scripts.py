@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import re
 import subprocess
@@ -125,3 +126,17 @@ def test_a_missing_data_error_is_one_line(tmp_path: Path) -> None:
     assert run.returncode == 2 and "Traceback" not in run.stderr
     assert run.stderr.startswith("sim_crowd.py: error: ETH/UCY file ")
     assert len(run.stderr.strip().splitlines()) == 1
+
+
+def test_sim_crowd_plot_has_axes_in_metres_and_a_legend() -> None:
+    spec = importlib.util.spec_from_file_location("_sim_crowd", REPO / "examples" / "sim_crowd.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    args = module.build_parser().parse_args(["--scenario", "corridor", "--steps", "3"])
+    sim, tracks = module.simulate(args)
+    assert tracks["humans"].shape[:2] == tracks["present"].shape == (3, args.humans)
+    axis = module.plot_trajectories(sim, tracks, "corridor").axes[0]
+    assert (axis.get_xlabel(), axis.get_ylabel()) == ("x [m]", "y [m]")
+    labels = [text.get_text() for text in axis.get_legend().get_texts()]
+    assert labels[:2] == ["robot", "goal"] and "walls" in labels
