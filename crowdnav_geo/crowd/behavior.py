@@ -58,6 +58,9 @@ class HumanBehavior(ABC):
     name: ClassVar[str] = ""
     #: True if pedestrians may enter, leave or become kinematic during an episode.
     changes_presence: ClassVar[bool] = False
+    #: True if ``present(time)`` may change between two ``update`` calls (with the time, as a
+    #: recording's tracks do); False lets the simulation check presence once per step.
+    presence_follows_time: ClassVar[bool] = True
     #: Attributes that ``update`` changes; saved and restored around a lookahead.
     mutable_state: ClassVar[tuple[str, ...]] = ()
 
@@ -313,6 +316,7 @@ class GoalSeekingBehavior(HumanBehavior):
     """
 
     changes_presence: ClassVar[bool] = True
+    presence_follows_time: ClassVar[bool] = False  # exits and entries happen in update only
     mutable_state: ClassVar[tuple[str, ...]] = (
         "goals",
         "desired_speeds",

@@ -368,6 +368,7 @@ class CrowdSimulation:
         horizon = h * substeps
         forces, human_forces = self._forces, self._forces[r:]
         force_scale = cfg.human_mass / horizon
+        check_presence = behavior.changes_presence
         for _ in range(cfg.force_updates):
             behavior.write_forces(
                 world.time, self._positions, self._velocities, r, horizon, force_scale, human_forces
@@ -389,8 +390,10 @@ class CrowdSimulation:
                     humans[walking] = (ahead[walking] - self._positions[r:][walking]) / h
                 previous = self._positions
                 self._positions, self._velocities = world.advance(velocities, forces)
-                if behavior.changes_presence:
+                if check_presence:
                     self._update_presence()
+                    # entries and exits made by update are applied after the first sub-step
+                    check_presence = behavior.presence_follows_time
                 if self._next_frame <= world.time + _TIME_EPS_S:
                     self._record_frames(previous, world.time - h, world.time)
         # NaN/inf in a velocity reaches the positions within a sub-step, so positions suffice.
