@@ -81,6 +81,25 @@ def breakdown(humans: int, steps: int) -> dict[str, float]:
     return parts
 
 
+OPTIONS = """\
+Options at small crowds, as measured (process CPU time, 1,000-step runs):
+
+- Presence checks: goal-seeking crowds (social force, ORCA) change presence only in the
+  behaviour's per-step ``update``, so the simulation now checks it once per step (after the
+  first sub-step, as before) instead of after every sub-step; trajectories, presence and contacts
+  are bit-identical (hash over 3 x 400 steps at 5 and 20 humans, both behaviours). Replayed crowds
+  still check every sub-step (their tracks appear and vanish with time).
+- Fewer force evaluations (``force_updates`` 2 or 1 instead of 4): 62 -> 57 / 59 us per step at
+  5 humans, 152 -> 147 / 125 us at 20: under 10 % at 5 humans, because the force kernel is not
+  where a small crowd's step goes; crowd_realism measured more contacts and jitter at 0.2 s, so
+  the default stays at one evaluation per sub-step.
+- ``pymunk.batch`` already moves every body's velocity and force in and its state out with one
+  call each per sub-step (``World.advance``, through pre-built C arguments); what remains per
+  sub-step is the pymunk step itself and Python bookkeeping. A compiled loop over the four
+  sub-steps is not possible while pymunk steps between force evaluations.
+"""
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The script's options."""
     parser = script_parser(__doc__, out=True)
@@ -109,7 +128,7 @@ def main() -> None:
         "sub-steps of 0.1 s, the force evaluated on each); process CPU time over "
         f"{args.steps} steps, each part summed over its calls during real steps; `uptime` at "
         f"the end: `{load}`.\n\n"
-        f"{table}\n",
+        f"{table}\n\n{OPTIONS}\n",
     )
     atomic_write_json(out, {"command": command, "uptime": load, "results_us": results})
     print(f"wrote {out} and {out.with_suffix('.md')}")
