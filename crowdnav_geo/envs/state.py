@@ -74,9 +74,11 @@ class CrowdState:
         radii = np.asarray(human_radii, dtype=np.float64)
         offsets = human_positions - robot_position
         distance = np.sqrt(np.einsum("hi,hi->h", offsets, offsets))
-        clearance = np.where(present, distance - radii - robot_radius, np.inf)
+        distance -= radii
+        distance -= robot_radius
+        clearance = np.where(present, distance, np.inf)
         goal = np.asarray(goal, dtype=np.float64)
-        gx, gy = goal - robot_position
+        gx, gy = (goal - robot_position).tolist()  # tolist: the cheapest unpacking
         return cls(
             robot_position=robot_position,
             robot_velocity=np.asarray(robot_velocity, dtype=np.float64),
@@ -91,7 +93,7 @@ class CrowdState:
             human_offsets=offsets,
             human_clearance=clearance,
             goal_distance=math.hypot(gx, gy),
-            min_clearance=float(clearance.min()) if clearance.shape[0] else math.inf,
+            min_clearance=float(np.minimum.reduce(clearance)) if clearance.shape[0] else math.inf,
             wall_segments=_NO_WALLS if wall_segments is None else wall_segments,
         )
 
