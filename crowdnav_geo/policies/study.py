@@ -271,6 +271,59 @@ def forecaster_plot(cells: Sequence[Cell], path: Path) -> bool:
     return True
 
 
+def _rate(data: dict[str, Any], key: str) -> str:
+    metrics = data["metrics"]
+    low, high = metrics[key.replace("_rate", "_ci")]
+    return f"{metrics[key]:.3f} [{low:.3f}, {high:.3f}]"
+
+
+def _apart(a: dict[str, Any], b: dict[str, Any], key: str) -> bool:
+    """True when the two cells' 95 % intervals of ``key`` do not overlap."""
+    name = key.replace("_rate", "_ci")
+    ci_a, ci_b = a["metrics"][name], b["metrics"][name]
+    return bool(ci_a[1] < ci_b[0] or ci_b[1] < ci_a[0])
+
+
+def findings() -> list[str]:
+    """Comparisons computed from the stored cells (only those both of whose cells exist)."""
+    lines = []
+    column = "CrowdNav++"
+    mpc, predictive = (
+        load_cell(Cell(column, "mpc", "gnn")),
+        load_cell(Cell(column, "predictive", "gnn")),
+    )
+    if mpc and predictive:
+        verdict = (
+            "beyond the intervals"
+            if _apart(mpc, predictive, "success_rate")
+            else ("within the intervals")
+        )
+        lines.append(
+            f"- MPC vs predictive, gnn, 20 humans: success {_rate(mpc, 'success_rate')} "
+            f"({mpc['episodes']} episodes) vs {_rate(predictive, 'success_rate')} "
+            f"({predictive['episodes']}); collision {_rate(mpc, 'collision_rate')} vs "
+            f"{_rate(predictive, 'collision_rate')}: the difference is {verdict}."
+        )
+    for planner in FORECAST_PLANNERS:
+        base = load_cell(Cell(column, planner, "none"))
+        if base is None:
+            continue
+        for forecaster in FORECASTERS[1:]:
+            other = load_cell(Cell(column, planner, forecaster))
+            if other is None:
+                continue
+            gain = other["metrics"]["success_rate"] - base["metrics"]["success_rate"]
+            apart = _apart(other, base, "success_rate") or _apart(other, base, "collision_rate")
+            lines.append(
+                f"- {planner}, 20 humans, {forecaster} vs none: success "
+                f"{_rate(other, 'success_rate')} vs {_rate(base, 'success_rate')} "
+                f"({gain:+.3f}), collision {_rate(other, 'collision_rate')} vs "
+                f"{_rate(base, 'collision_rate')}: "
+                + ("beyond the intervals." if apart else "within the intervals.")
+            )
+    return lines
+
+
 def write_report(cells: Sequence[Cell]) -> Path:
     """Regenerate ``docs/results/navigation.md`` (and the plot) from the stored cells."""
     from crowdnav_geo import registration
@@ -297,6 +350,9 @@ def write_report(cells: Sequence[Cell]) -> Path:
             lines += ["Published by the anchor (its own simulator):", ""]
             lines += [f"- {name}: {figures} ({source})" for _, name, figures, source in anchors]
             lines.append("")
+    found = findings()
+    if found:
+        lines += ["## Findings", "", *found, ""]
     doc = registration.__doc__ or ""
     differences = doc[doc.index("Both keep the forecaster frame") :].strip()
     lines += ["## Protocols and the differences that remain", "", differences, ""]

@@ -1,0 +1,33 @@
+"""The navigation study: resumable cells, identical to one uninterrupted run, and the report."""
+
+from __future__ import annotations
+
+import crowdnav_geo.policies.study as study
+from crowdnav_geo.policies.evaluation import evaluate_policy
+
+
+def test_cells_resume_extend_and_match_one_run(tmp_path, monkeypatch):
+    monkeypatch.setattr(study, "CELL_DIR", tmp_path / "navigation")
+    monkeypatch.setattr(study, "RESULTS", tmp_path)
+    cell = study.Cell("CrowdNav", "predictive", "none")
+    first = study.run_cell(cell, episodes=1, chunk=1)
+    assert first["episodes"] == 1
+    extended = study.run_cell(cell, episodes=3, chunk=2)  # resumes at episode 1
+    direct = evaluate_policy(
+        "predictive", "CrowdGeo-CrowdNav-v0", episodes=3, seed=10_000, forecaster="none"
+    )
+    assert [e["steps"] for e in extended["per_episode"]] == [
+        e["steps"] for e in direct["per_episode"]
+    ]
+    assert extended["metrics"]["success_ci"][0] <= extended["metrics"]["success_rate"]
+    report = study.write_report(study.all_cells()).read_text()
+    assert "| predictive + none | 3 |" in report
+    assert "Not run:" in report and "SARL" in report
+
+
+def test_every_cell_is_listed_once_and_reactive_planners_run_once():
+    cells = study.all_cells()
+    keys = [c.key for c in cells]
+    assert len(keys) == len(set(keys))
+    assert not [c for c in cells if c.policy in study.REACTIVE_PLANNERS and c.forecaster != "none"]
+    assert {c.column for c in cells} == set(study.COLUMNS)
