@@ -161,6 +161,22 @@ class _BufferPool:
 _BUFFERS = _BufferPool()
 
 
+def _dismantle_space(space: pymunk.Space) -> None:
+    """Break the cycles pymunk keeps a space in, once nothing will step it again.
+
+    Each collision handler holds the space (which holds the handlers); without that link the
+    space, and its C memory, is freed by reference counting as soon as its world is. Called by a
+    finalizer of the world: nothing may step the space afterwards. Silently does nothing on a
+    pymunk without these attributes.
+    """
+    try:
+        for handler in space._handlers.values():
+            handler._space = None  # type: ignore[assignment]
+        space._handlers.clear()
+    except AttributeError:  # pragma: no cover - another pymunk version
+        pass
+
+
 class World:
     """A pymunk space stepped at a fixed physics sub-step.
 
@@ -207,11 +223,17 @@ class World:
             self.space.on_collision(kind_a, kind_b, begin=self._recorder, data=name)
 
     def _attach_buffers(self) -> None:
-        """Take batch buffers from the pool; they go back when this world is freed."""
+        """Take batch buffers from the pool; they go back when this world is freed.
+
+        Also breaks pymunk's own reference cycles (collision handlers and the space) when the
+        world is freed, so that the space and its C memory go at once rather than at the next run
+        of the cycle collector (a world per episode otherwise piles up).
+        """
         self._read_buffer = _BUFFERS.take("read")
         self._write_buffer = _BUFFERS.take("write")
         weakref.finalize(self, _BUFFERS.give, "read", self._read_buffer)
         weakref.finalize(self, _BUFFERS.give, "write", self._write_buffer)
+        weakref.finalize(self, _dismantle_space, self.space)
         self._order_dirty = True
 
     @property

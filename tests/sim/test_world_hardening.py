@@ -93,3 +93,19 @@ def test_a_copied_world_reproduces_the_trajectory_and_collisions(how):
     assert any(c.kind == "robot-human" for c in collisions)
     assert clone_collisions == collisions
     np.testing.assert_array_equal(np.array(clone_trail), np.array(trail))
+
+
+def test_a_freed_world_frees_its_pymunk_space_at_once():
+    # pymunk's collision handlers keep the space in a reference cycle; a world per episode used to
+    # pile spaces (and their C memory) up until the cycle collector ran.
+    gc.disable()
+    try:
+        refs = []
+        for _ in range(20):
+            world = _pair_world()
+            world.advance(np.zeros(3, complex), np.zeros(3, complex))
+            refs.append(weakref.ref(world.space))
+            del world
+        assert all(ref() is None for ref in refs)
+    finally:
+        gc.enable()
