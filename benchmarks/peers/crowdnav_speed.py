@@ -38,6 +38,9 @@ from _peers import (
 from crowdnav_geo.envs import CrowdGeoEnv
 from crowdnav_geo.scripting import command_line, output_folder, run_script, script_parser
 
+#: This script, as the results quote it.
+SCRIPT = "benchmarks/peers/crowdnav_speed.py"
+
 
 def crowdnav_case(root: Path, humans: int, seed: int) -> tuple[Any, float]:
     """(a timed-steps case, the step length [s]) of CrowdNav's CrowdSim with ``humans`` humans."""
@@ -104,7 +107,7 @@ def main() -> None:
     args = build_parser().parse_args()
     out = output_folder(args.out)
     root = peer_root("crowdnav", args.peers)
-    rows, data = [], {"benchmark": "peers_crowdnav", "command": command_line(__file__), "rows": []}
+    rows, data = [], {"benchmark": "peers_crowdnav", "command": command_line(SCRIPT), "rows": []}
     for humans in args.humans:
         built = {
             "CrowdNav CrowdSim": crowdnav_case(root, humans, 0),
@@ -136,7 +139,7 @@ def main() -> None:
             )
         print(markdown_table(HEADER, rows))
     preamble = (
-        f"`{command_line(__file__)}`; {args.repeats} alternating repetitions of {args.steps} "
+        f"`{command_line(SCRIPT)}`; {args.repeats} alternating repetitions of {args.steps} "
         "steps per case (medians; the range over repetitions beside), random holonomic actions, "
         "`step()` timed alone. Ratios are against CrowdNav at the same crowd size. "
         "Differences: CrowdNav steps 0.25 s with kinematic ORCA agents (Python-RVO2, one RVO "

@@ -41,6 +41,9 @@ from _peers import (
 
 from crowdnav_geo.scripting import command_line, output_folder, run_script, script_parser
 
+#: This script, as the results quote it.
+SCRIPT = "benchmarks/peers/crowdnavpp_speed.py"
+
 
 def crowdnavpp_config(root: Path, method: str) -> Any:
     """CrowdNav++'s ``Config`` with ``sim.predict_method = method`` (its own consistency rules)."""
@@ -205,7 +208,7 @@ def main() -> None:
     print(table)
     print(load)
     preamble = (
-        f"`{command_line(__file__)}`: 20 humans, one env, {args.repeats} alternating repetitions "
+        f"`{command_line(SCRIPT)}`: 20 humans, one env, {args.repeats} alternating repetitions "
         f"of {args.steps} steps (medians; range beside), random holonomic actions, `step()` "
         "timed alone, 1 torch thread. Differences: CrowdNav++ steps 0.25 s with kinematic ORCA "
         "agents (a new RVO simulator per human per step), no contact physics, and predicts 5 "
@@ -221,7 +224,7 @@ def main() -> None:
         "CrowdNav++ beside CrowdGeo, 20 humans",
         preamble,
         table,
-        {"benchmark": "peers_crowdnavpp", "command": command_line(__file__), "steps_per_s": rates},
+        {"benchmark": "peers_crowdnavpp", "command": command_line(SCRIPT), "steps_per_s": rates},
     )
 
 

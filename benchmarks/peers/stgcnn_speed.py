@@ -37,6 +37,9 @@ from crowdnav_geo.forecast import available_forecasters, make_forecaster
 from crowdnav_geo.forecast.graphs_numpy import complete_inverse_graphs
 from crowdnav_geo.scripting import command_line, output_folder, run_script, script_parser
 
+#: This script, as the results quote it.
+SCRIPT = "benchmarks/peers/stgcnn_speed.py"
+
 
 def scene(peds: int, seed: int = 0) -> np.ndarray:
     """float32 [8, peds, 2] absolute positions [m] of walkers 0.4 s apart."""
@@ -147,7 +150,7 @@ def main() -> None:
     )
     print(table)
     preamble = (
-        f"`{command_line(__file__)}`: one scene of {args.peds} pedestrians, CPU, 1 torch thread, "
+        f"`{command_line(SCRIPT)}`: one scene of {args.peds} pedestrians, CPU, 1 torch thread, "
         f"{args.repeats} alternating repetitions (medians; range beside). Theirs: the eth "
         "checkpoint, eval mode, `torch.no_grad`; `seq_to_graph` with its per-pair loops and "
         f"networkx. Ours: `{name}`, the whole `predict` call from absolute positions to a "
@@ -161,7 +164,7 @@ def main() -> None:
         table,
         {
             "benchmark": "peers_stgcnn",
-            "command": command_line(__file__),
+            "command": command_line(SCRIPT),
             "peds": args.peds,
             "times_us": times,
             "medians_us": medians,
