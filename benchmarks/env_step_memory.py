@@ -13,25 +13,16 @@ from __future__ import annotations
 
 import argparse
 import os
-import subprocess
 import time
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from _machine import rss_mib, uptime_load
 
 import crowdnav_geo  # noqa: F401  (registers the ids)
 from crowdnav_geo.io import atomic_write_json, atomic_write_text
 from crowdnav_geo.scripting import command_line, output_folder, run_script, script_parser
-
-
-def rss_mib() -> float:
-    """This process's resident set size [MiB]."""
-    with open("/proc/self/status") as status:
-        for line in status:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
-    return float("nan")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -66,7 +57,7 @@ def main() -> None:
     elapsed = time.perf_counter() - began
     settled = samples[1] if len(samples) > 2 else samples[0]
     growth = samples[-1] - settled
-    load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    load = uptime_load()
     line = (
         f"{args.steps:,} steps of CrowdGeo-v0 ({args.humans} humans, forecaster "
         f"{args.forecaster}), {episodes:,} episodes: RSS {samples[0]:.1f} MiB at the start, "
@@ -74,10 +65,11 @@ def main() -> None:
         f"{growth:+.2f} MiB over the last nine tenths); {args.steps / elapsed:,.0f} steps/s"
     )
     print(line)
+    listed = ", ".join(f"{s:.1f}" for s in samples)
     atomic_write_text(
         out.with_suffix(".md"),
-        f"# CrowdGeo env memory\n\n`{command}`, pid {os.getpid()}; `uptime` at the end: "
-        f"`{load}`.\n\n{line}.\n\nSamples [MiB]: " + ", ".join(f"{s:.1f}" for s in samples) + "\n",
+        f"# CrowdGeo env memory\n\n`{command}`, pid {os.getpid()}; load average (1, 5, 15 "
+        f"min) at the end: {load}.\n\n{line}.\n\nSamples [MiB]: {listed}\n",
     )
     atomic_write_json(
         out,

@@ -23,7 +23,6 @@ import argparse
 import os
 import platform
 import statistics
-import subprocess
 import time
 from collections.abc import Callable
 from typing import Any
@@ -31,6 +30,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
+from _machine import uptime_load
 
 import crowdnav_geo
 from crowdnav_geo.envs import CrowdGeoEnv
@@ -85,15 +85,6 @@ def vector_case(envs: Any, seed: int = 0) -> Case:
         return time.perf_counter() - start, steps * n, 0.0, 0
 
     return run
-
-
-def load_line() -> str:
-    """``uptime``'s load averages."""
-    try:
-        text = subprocess.run(["uptime"], capture_output=True, text=True, check=True).stdout
-        return text.split("load average:")[-1].strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "n/a"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -163,7 +154,7 @@ def main() -> None:
             rates[k].append(done / seconds)
             if resets:
                 reset_ms[k].append(1000.0 * reset_seconds / resets)
-    load = load_line()
+    load = uptime_load()
     process_env.close()
     sync.close()
     lines = [

@@ -10,11 +10,11 @@ load is printed beside each row.
 from __future__ import annotations
 
 import argparse
-import subprocess
 
 import numpy as np
 import torch
 from _forecast_common import timed, write_results
+from _machine import uptime_load
 
 from crowdnav_geo.forecast import available_forecasters, make_forecaster
 from crowdnav_geo.forecast.graphs import build_graphs, step_displacements
@@ -34,15 +34,6 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--repeats", type=int, default=500, help="timed calls per case")
     parser.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
     return parser
-
-
-def load_line() -> str:
-    """``uptime``'s load averages."""
-    try:
-        text = subprocess.run(["uptime"], capture_output=True, text=True, check=True).stdout
-        return text.split("load average:")[-1].strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "n/a"
 
 
 def main() -> None:
@@ -93,7 +84,7 @@ def main() -> None:
                     "-" if target is None else f"<= {target}",
                     met,
                     "-" if reference is None else f"{reference} (14 graph + 0.3 forward)",
-                    load_line(),
+                    uptime_load(),
                 ]
             )
             data["cases"].append(
@@ -124,7 +115,7 @@ def main() -> None:
                 "-",
                 "-",
                 "-",
-                load_line(),
+                uptime_load(),
             ]
         )
         data["cases"].append({"case": f"{name} 64x10", "predict_ms_median": float(np.median(ms))})

@@ -16,11 +16,11 @@ Run: ``python benchmarks/sim_step_breakdown.py --out docs/results`` (writes
 from __future__ import annotations
 
 import argparse
-import subprocess
 import time
 from typing import Any
 
 import numpy as np
+from _machine import uptime_load
 
 from crowdnav_geo.crowd import CrowdSimulation
 from crowdnav_geo.io import atomic_write_json, atomic_write_text
@@ -113,7 +113,7 @@ def main() -> None:
     out = output_folder(args.out) / "sim_step_breakdown.json"
     command = command_line("benchmarks/sim_step_breakdown.py")
     results = {str(h): breakdown(h, args.steps) for h in args.humans}
-    load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    load = uptime_load()
     keys = list(next(iter(results.values())))
     header = "| part [us CPU per step] | " + " | ".join(f"{h} humans" for h in results) + " |"
     lines = [header, "|---|" + "---:|" * len(results)]
@@ -126,8 +126,8 @@ def main() -> None:
         "# Where a simulation step goes\n\n"
         f"`{command}`: social-force circle crossing, 1 robot standing, default physics (4 "
         "sub-steps of 0.1 s, the force evaluated on each); process CPU time over "
-        f"{args.steps} steps, each part summed over its calls during real steps; `uptime` at "
-        f"the end: `{load}`.\n\n"
+        f"{args.steps} steps, each part summed over its calls during real steps; load average "
+        f"(1, 5, 15 min) at the end: {load}.\n\n"
         f"{table}\n\n{OPTIONS}\n",
     )
     atomic_write_json(out, {"command": command, "uptime": load, "results_us": results})

@@ -1,0 +1,26 @@
+"""Machine facts the timing scripts print beside their results: load and resident memory."""
+
+from __future__ import annotations
+
+import subprocess
+
+
+def uptime_load() -> str:
+    """``uptime``'s three load averages (1, 5, 15 min), or ``n/a``."""
+    try:
+        text = subprocess.run(["uptime"], capture_output=True, text=True, check=True).stdout
+        return text.split("load average:")[-1].strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "n/a"
+
+
+def rss_mib() -> float:
+    """This process's resident set size [MiB] (nan where /proc is missing)."""
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return float("nan")
