@@ -22,8 +22,8 @@ from crowdnav_geo.envs.config import (
 from crowdnav_geo.envs.forecasting import (
     ENV_FORECASTERS,
     HumanForecast,
-    fill_history,
     env_forecaster,
+    fill_history,
     oracle_forecast,
     predict_batch,
 )
