@@ -45,7 +45,8 @@ def test_relative_output_folders_land_beside_the_caller(
 ) -> None:
     """Ray workers run in another directory: relative folders are the caller's."""
     monkeypatch.chdir(tmp_path)
-    trial = Trial("sq5", "scaleout_trials:square", {"value": 5, "counter_dir": "c"}, "rel/sq5")
+    counter = str(tmp_path / "c")  # absolute: workers do not share the caller's directory
+    trial = Trial("sq5", "scaleout_trials:square", {"value": 5, "counter_dir": counter}, "rel/sq5")
     (outcome,) = run_trials([trial], backend="ray", progress=False)
     assert outcome.output_dir == str(tmp_path / "rel" / "sq5")
     assert json.loads((tmp_path / "rel" / "sq5" / "card.json").read_text())["square"] == 25
