@@ -14,7 +14,6 @@ one collided).
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from typing import Any
@@ -26,6 +25,7 @@ import crowdnav_geo  # noqa: F401
 from crowdnav_geo.envs.metrics import aggregate_episodes, json_ready, wilson_interval
 from crowdnav_geo.envs.multi_robot_env import CrowdGeoParallelEnv
 from crowdnav_geo.policies.evaluation import interval_table, with_intervals
+from crowdnav_geo.scripting import script_parser
 
 
 class KeepDoneRobots(BaseParallelWrapper):
@@ -136,15 +136,15 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     import torch
     from stable_baselines3 import PPO
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--robots", type=int, default=3)
-    parser.add_argument("--humans", type=int, default=5)
-    parser.add_argument("--forecaster", default="constant_velocity")
+    parser = script_parser(__doc__)
+    parser.add_argument("--robots", type=int, default=3, help="robots sharing the policy")
+    parser.add_argument("--humans", type=int, default=5, help="simulated humans")
+    parser.add_argument("--forecaster", default="constant_velocity", help="forecaster in the loop")
     parser.add_argument("--timesteps", type=int, default=50_000, help="robot-steps in total")
     parser.add_argument("--n-envs", type=int, default=2, help="copies of the parallel env")
     parser.add_argument("--n-steps", type=int, default=512, help="PPO rollout per slot")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--eval-episodes", type=int, default=50)
+    parser.add_argument("--seed", type=int, default=0, help="seed of PPO and the envs")
+    parser.add_argument("--eval-episodes", type=int, default=50, help="test episodes")
     parser.add_argument("--save", default=None, help="write the model zip here")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)

@@ -351,8 +351,12 @@ def write_report(cells: Sequence[Cell]) -> Path:
             lines += [f"- {name}: {figures} ({source})" for _, name, figures, source in anchors]
             lines.append("")
     found = findings()
-    if found:
-        lines += ["## Findings", "", *found, ""]
+    if not any(cell.agent for cell in cells):
+        found.append(
+            "- No trained agent (PPO/SAC) has a card on a study column yet, so there are no agent "
+            "rows; `crowdgeo policy train --env <id>` writes one that the next run picks up."
+        )
+    lines += ["## Findings", "", *found, ""]
     doc = registration.__doc__ or ""
     differences = doc[doc.index("Both keep the forecaster frame") :].strip()
     lines += ["## Protocols and the differences that remain", "", differences, ""]
