@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from crowdnav_geo.data.reader import Trajectories
+from crowdnav_geo.data.recordings import FRAME_ID_STEP, FRAME_PERIOD_S
 from crowdnav_geo.data.windows import WindowSet, build_windows, concatenate_windows
 from crowdnav_geo.errors import ConfigError
 
@@ -33,10 +34,6 @@ SIM_SEED_BASE = 1_000_000
 CROWD_SIZES = (5, 10, 15, 20)
 #: Simulated seconds per episode.
 EPISODE_SECONDS = 40.0
-#: Forecaster frame period [s].
-FRAME_PERIOD_S = 0.4
-#: Frame ids advance by 10 per 0.4 s frame, like ETH/UCY's 0.04 s id period.
-_FRAME_ID_STEP = 10
 _PREFIX = "sim"
 
 
@@ -127,7 +124,7 @@ def simulate_episode(scenario: str, behavior: str, num_humans: int, seed: int) -
     for step in range(round(EPISODE_SECONDS / FRAME_PERIOD_S)):
         humans = sim.humans
         present = np.flatnonzero(humans.present)
-        frames.append(np.full(len(present), step * _FRAME_ID_STEP, dtype=np.int64))
+        frames.append(np.full(len(present), step * FRAME_ID_STEP, dtype=np.int64))
         peds.append(present.astype(np.int64))
         rows.append(np.asarray(humans.positions, dtype=np.float64)[present])
         robot = sim.robots

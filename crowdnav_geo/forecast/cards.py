@@ -13,7 +13,8 @@ import torch
 
 from crowdnav_geo._version import __version__
 from crowdnav_geo.config import config_to_dict
-from crowdnav_geo.data.simulated import FRAME_PERIOD_S, SimSource, is_sim_source
+from crowdnav_geo.data.recordings import FRAME_PERIOD_S
+from crowdnav_geo.data.simulated import SimSource, is_sim_source
 from crowdnav_geo.forecast.network import count_parameters, reference_parameter_count
 from crowdnav_geo.forecast.train import TrainConfig, TrainResult
 from crowdnav_geo.io import atomic_write_json
