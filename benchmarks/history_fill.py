@@ -10,13 +10,13 @@ replayed pedestrian walks into it, or at the time limit; standing scores about t
 pairs per episode of driving at the goal, which collides as often), and replayed pedestrians follow
 their recording, so every row scores the same (forecast, pedestrian) pairs.
 
-Run: ``python benchmarks/history_fill.py`` (writes ``docs/results/history_fill.{md,json}`` after
-every row; a rerun with the same episodes and seed resumes, ``--render`` only rewrites the .md).
+Run: ``python benchmarks/history_fill.py --out docs/results`` (writes ``history_fill.{md,json}``
+into ``--out`` after every row; a rerun with the same episodes and seed resumes, ``--render`` only
+rewrites the .md).
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import time
@@ -31,8 +31,7 @@ import crowdnav_geo  # registers the env ids
 from crowdnav_geo.envs.forecasting import HISTORY_FILLS
 from crowdnav_geo.envs.metrics import frames_seen_table, split_by_frames_seen
 from crowdnav_geo.io import atomic_write_json, atomic_write_text
-
-RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results" / "history_fill.json"
+from crowdnav_geo.scripting import output_folder, run_script, script_parser
 
 
 def run_episodes(
@@ -135,29 +134,37 @@ def _to_json(split: dict[int, dict[str, float]]) -> dict[str, dict[str, float | 
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--recordings", nargs="+", default=["zara1", "eth"])
+    parser = script_parser(__doc__, out=True)
+    parser.add_argument(
+        "--recordings", nargs="+", default=["zara1", "eth"], help="replayed scenes to run"
+    )
     parser.add_argument(
         "--forecasters",
         nargs="+",
         default=["constant_velocity", "linear", "gnn", "gnn_paper"],
         help="env forecaster names (gnn: the env default; gnn_paper: the paper's network)",
     )
-    parser.add_argument("--fills", nargs="+", default=list(HISTORY_FILLS), choices=HISTORY_FILLS)
-    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument(
+        "--fills",
+        nargs="+",
+        default=list(HISTORY_FILLS),
+        choices=HISTORY_FILLS,
+        help="history fills to compare",
+    )
+    parser.add_argument("--episodes", type=int, default=100, help="episodes per recording")
     parser.add_argument("--seed", type=int, default=0, help="first seed")
-    parser.add_argument("--out", type=Path, default=RESULTS)
     parser.add_argument(
         "--render", action="store_true", help="only rewrite the .md from the existing .json"
     )
     args = parser.parse_args()
+    results = output_folder(args.out) / "history_fill.json"
     # The results file is rewritten after every (forecaster, fill) and a rerun skips what it
     # holds for the same recording, episodes and seed: an interrupted run resumes.
     saved: dict[str, Any] = {"weights": {}, "recordings": {}}
-    if args.out.exists():
-        saved = json.loads(args.out.read_text(encoding="utf-8"))
+    if results.exists():
+        saved = json.loads(results.read_text(encoding="utf-8"))
     if args.render:
-        atomic_write_text(args.out.with_suffix(".md"), render(saved))
+        atomic_write_text(results.with_suffix(".md"), render(saved))
         return
     torch.set_num_threads(1)
     seeds = range(args.seed, args.seed + args.episodes)
@@ -182,8 +189,8 @@ def main() -> None:
                 split = split_by_frames_seen(summaries)
                 saved["weights"][forecaster] = weights
                 run["rows"][label] = _to_json(split)
-                atomic_write_json(args.out, saved)
-                atomic_write_text(args.out.with_suffix(".md"), render(saved))
+                atomic_write_json(results, saved)
+                atomic_write_text(results.with_suffix(".md"), render(saved))
                 print(
                     f"{recording:6s} {label:32s} ADE {split[0]['ade']:.3f} FDE "
                     f"{split[0]['fde']:.3f} pairs {split[0]['pairs']:.0f} "
@@ -194,4 +201,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)
