@@ -170,7 +170,7 @@ def main() -> None:
     seeds = range(args.seed, args.seed + args.episodes)
     for recording in args.recordings:
         command = (
-            f"python benchmarks/history_fill.py --recordings {recording} "
+            f"python benchmarks/history_fill.py --out {args.out} --recordings {recording} "
             f"--forecasters {' '.join(args.forecasters)} --fills {' '.join(args.fills)} "
             f"--episodes {args.episodes} --seed {args.seed}"
         )
