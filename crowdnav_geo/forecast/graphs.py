@@ -2,7 +2,7 @@
 
 Per observed step t, a neighbourhood (which pairs have an edge) and a kernel (the weight of an
 edge) give a weighted adjacency K_t [P, P]; the normalisation of the Social-STGCNN reference turns
-it into A_t = I - D^-1/2 (K_t + I) D^-1/2 with D the row sums of K_t + I (``shared/spec/PAPER.md``).
+it into A_t = I - D^-1/2 (K_t + I) D^-1/2 with D the row sums of K_t + I.
 
 Conventions:
     - Walking direction dp_i(t) = p_i(t) - p_i(t-1), the backward difference (a forecast never

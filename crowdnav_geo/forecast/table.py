@@ -106,7 +106,7 @@ def _paper(*pairs: Pair) -> dict[str, Pair]:
     return dict(zip(SPLITS, pairs, strict=True))
 
 
-#: The paper's Table 1 (shared/spec/PAPER.md).
+#: The paper's Table 1.
 PAPER_SOCIAL_STGCNN = _paper((0.64, 1.11), (0.49, 0.85), (0.44, 0.79), (0.34, 0.53), (0.30, 0.48))
 #: The reference's shipped checkpoints measured on a 2-core CPU (HOTEL FDE 0.66-0.69: midpoint).
 REFERENCE_MEASURED = _paper((0.73, 1.20), (0.41, 0.675), (0.49, 0.91), (0.33, 0.52), (0.30, 0.48))
