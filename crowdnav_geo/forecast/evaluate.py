@@ -1,6 +1,6 @@
 """Best-of-N ADE/FDE, mean-forecast ADE/FDE and NLL of any forecaster on ETH/UCY windows.
 
-Best-of-N as the reference computes it (``shared/spec/PAPER.md``): N samples per pedestrian from
+Best-of-N as the reference computes it: N samples per pedestrian from
 the per-step Gaussians (every step drawn independently), turned into positions by a cumulative sum
 from the last observed position; ADE = mean L2 over the 12 steps, FDE = L2 at step 12; the minimum
 over the samples is taken per pedestrian (ADE and FDE separately) and averaged over all
