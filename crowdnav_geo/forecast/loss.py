@@ -57,6 +57,13 @@ def step_nll(raw: Tensor, target: Tensor) -> Tensor:
     return torch.clamp(nll, max=MAX_NLL)
 
 
+def _window_mean(values: Tensor, mask: Tensor) -> Tensor:
+    """Mean of ``values`` [N, T, V] over steps and real pedestrians (``mask`` [N, V]) -> [N]."""
+    weights = mask[:, None, :].to(values.dtype)
+    counts = (weights.sum((1, 2)) * values.shape[1]).clamp_min(1.0)
+    return (values * weights).sum((1, 2)) / counts
+
+
 def window_nll(raw: Tensor, target: Tensor, mask: Tensor) -> Tensor:
     """Mean NLL of each window over its steps and real pedestrians.
 
@@ -68,10 +75,7 @@ def window_nll(raw: Tensor, target: Tensor, mask: Tensor) -> Tensor:
     Returns:
         [N] per-window loss.
     """
-    nll = step_nll(raw, target)
-    weights = mask[:, None, :].to(nll.dtype)
-    counts = (weights.sum((1, 2)) * nll.shape[1]).clamp_min(1.0)
-    return (nll * weights).sum((1, 2)) / counts
+    return _window_mean(step_nll(raw, target), mask)
 
 
 def batch_nll(raw: Tensor, target: Tensor, mask: Tensor) -> Tensor:
@@ -92,9 +96,7 @@ def window_mean_ade(raw: Tensor, target: Tensor, mask: Tensor) -> Tensor:
     """
     error = torch.cumsum(raw[:, 0:2].permute(0, 2, 3, 1) - target, dim=1)
     distance = torch.sqrt((error * error).sum(-1) + 1e-12)  # [N, T, V]; eps: finite gradient at 0
-    weights = mask[:, None, :].to(distance.dtype)
-    counts = (weights.sum((1, 2)) * distance.shape[1]).clamp_min(1.0)
-    return (distance * weights).sum((1, 2)) / counts
+    return _window_mean(distance, mask)
 
 
 def window_objective(raw: Tensor, target: Tensor, mask: Tensor, mean_ade_weight: float) -> Tensor:
