@@ -260,8 +260,8 @@ def forecaster_plot(cells: Sequence[Cell], path: Path) -> bool:
             ax.bar(range(len(names)), heights, color="tab:blue")
             if key in ("success_rate", "collision_rate"):
                 ci = [values[n].get(key.replace("_rate", "_ci")) for n in names]
-                low = [h - lo for h, (lo, _) in zip(heights, ci, strict=True)]
-                high = [hi - h for h, (_, hi) in zip(heights, ci, strict=True)]
+                low = [max(0.0, h - lo) for h, (lo, _) in zip(heights, ci, strict=True)]
+                high = [max(0.0, hi - h) for h, (_, hi) in zip(heights, ci, strict=True)]
                 ax.errorbar(range(len(names)), heights, yerr=[low, high], fmt="none", c="k")
             ax.set_xticks(range(len(names)), [n.replace("constant_velocity", "cv") for n in names])
             ax.set_title(f"{title}: {label}", fontsize=8)
@@ -339,6 +339,13 @@ def write_report(cells: Sequence[Cell]) -> Path:
         "steps inside a human's forecast disc (forecast ``none``: never), the CrowdNav++ metric "
         "with our 4.8 s forecasts; ADE/FDE score the forecasts online (``none``: n/a). "
         "Planners that ignore forecasts (orca, social_force, goal) run once, with ``none``.",
+        "",
+        "How to read the forecaster rows: with ``none`` the predictive and MPC planners still "
+        "extrapolate every shown human at its *current* velocity (read every 0.25 s step), so "
+        "``none`` means no learned or look-ahead forecast, not no motion model. A forecast is made "
+        "at each 0.4 s history frame and held until the next, so at the protocols' 0.25 s step it "
+        "is up to 0.4 s old when read: the MPC re-anchors it to each human's current position, the "
+        "predictive planner does not. Cells with fewer than 200 episodes are partial runs.",
         "",
     ]
     for column, env_id in COLUMNS.items():
