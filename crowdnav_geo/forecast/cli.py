@@ -248,7 +248,6 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _table(args: argparse.Namespace) -> int:
-    from crowdnav_geo.errors import ConfigError
     from crowdnav_geo.forecast.table import (
         ROWS,
         pending_trials,
