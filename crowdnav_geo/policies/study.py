@@ -26,6 +26,7 @@ from typing import Any
 from crowdnav_geo.envs.metrics import aggregate_episodes, json_ready
 from crowdnav_geo.io import atomic_write_json, atomic_write_text
 from crowdnav_geo.policies.evaluation import (
+    INTERVAL_COLUMNS,
     evaluate_policy,
     format_cell,
     with_intervals,
@@ -188,17 +189,8 @@ def run_cell(cell: Cell, episodes: int, chunk: int) -> dict[str, Any]:
     return stored
 
 
-REPORT_COLUMNS = (
-    ("success_rate", "Success [95 % CI]", "{:.3f}"),
-    ("collision_rate", "Collision [95 % CI]", "{:.3f}"),
-    ("timeout_rate", "Timeout [95 % CI]", "{:.3f}"),
-    ("nav_time", "Nav. time [s]", "{:.2f}"),
-    ("path_length", "Path [m]", "{:.2f}"),
-    ("discomfort_frequency", "Discomfort", "{:.3f}"),
-    ("intrusion_ratio", "Intrusion", "{:.3f}"),
-    ("forecast_ade", "ADE [m]", "{:.3f}"),
-    ("forecast_fde", "FDE [m]", "{:.3f}"),
-)
+#: The study's columns: the evaluation table's.
+REPORT_COLUMNS = INTERVAL_COLUMNS
 
 
 def column_table(column: str, cells: Sequence[Cell]) -> list[str]:
