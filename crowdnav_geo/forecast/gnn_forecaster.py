@@ -24,6 +24,7 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
+from crowdnav_geo.data.recordings import FRAME_PERIOD_S  # every shipped set's frame period
 from crowdnav_geo.errors import CheckpointError
 from crowdnav_geo.forecast.base import (
     Forecast,
@@ -45,8 +46,6 @@ LOOP_WEIGHT_SETS = {
     "social_force": "loop_social_force",
     "orca": "loop_orca",
 }
-#: The forecaster frame period every shipped weight set was trained at [s].
-FRAME_PERIOD_S = 0.4
 
 
 def deploy_weights_path() -> Path:

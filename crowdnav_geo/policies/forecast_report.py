@@ -375,19 +375,3 @@ def shadow_table(shadow: Mapping[str, Mapping[str, Mapping[str, float | None]]])
     counts = " | ".join(f"{(any_split.get(k) or {}).get('pairs', 0):.0f}" for k in [*frames, "0"])
     lines.append(f"| pairs | {counts} | |")
     return lines
-
-
-def paired_success(
-    cells: Mapping[tuple[str, str], Mapping[str, Any]], scene: str, a: str, b: str
-) -> dict[str, Any] | None:
-    """Compare two forecasters' success on a scene: the rates and whether the intervals overlap."""
-    first, second = cells.get((scene, a)), cells.get((scene, b))
-    if first is None or second is None:
-        return None
-    lo_a, hi_a = first["intervals"]["success"]
-    lo_b, hi_b = second["intervals"]["success"]
-    return {
-        a: first["aggregate"]["success_rate"],
-        b: second["aggregate"]["success_rate"],
-        "intervals_overlap": not (lo_a > hi_b or lo_b > hi_a),
-    }
