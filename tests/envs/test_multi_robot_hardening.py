@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from gymnasium import spaces
 from pettingzoo.test import parallel_api_test
 
@@ -36,7 +35,8 @@ def test_flat_parallel_env_passes_the_pettingzoo_api_test():
 
 
 def test_supersuit_black_death_accepts_the_flat_env():
-    supersuit = pytest.importorskip("supersuit")  # the `supersuit` extra
+    import supersuit  # the `supersuit` extra, in `.[all]`: fails, never skips
+
     env = supersuit.black_death_v3(CrowdGeoParallelEnv(2, config=CONFIG, flat_observation=True))
     obs, _ = env.reset(seed=0)
     for _ in range(5):  # within the 10-step limit

@@ -159,7 +159,8 @@ def test_complete_inverse_displacements_equals_social_stgcnn() -> None:
 
 
 def test_networkx_normalized_laplacian_agrees() -> None:
-    networkx = pytest.importorskip("networkx")
+    import networkx  # installed with torch: fails, never skips
+
     scene = random_scene(np.random.default_rng(9), 4)
     positions, mask = batch_of([("r", scene, 4)])
     ours = build_graphs(positions, mask, GraphConfig()).numpy()[0, 5]

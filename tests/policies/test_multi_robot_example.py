@@ -16,7 +16,8 @@ CONFIG = {"num_humans": 3, "time_limit": 12.0, "forecast": {"name": "constant_ve
 
 @pytest.fixture(scope="module")
 def example():
-    pytest.importorskip("supersuit")  # the `supersuit` extra (in `.[all]`)
+    import supersuit  # noqa: F401  (the `supersuit` extra, in `.[all]`: fails, never skips)
+
     spec = importlib.util.spec_from_file_location("train_multi_robot", EXAMPLE)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
