@@ -32,6 +32,9 @@ def test_card_command_pastes_into_a_shell(path: Path) -> None:
     card = json.loads(path.read_text())
     argv = shlex.split(card["command"])
     assert shlex.join(argv) == card["command"]  # quoted exactly as a shell reads it
+    if argv[:3] == ["crowdgeo", "policy", "train"]:
+        _check_policy_train_command(argv, card, path)
+        return
     assert argv[:2] == ["python", "examples/train_ppo.py"]
     args = _train_ppo_parser().parse_args(argv[2:])
     assert args.name == path.parent.name
@@ -42,6 +45,25 @@ def test_card_command_pastes_into_a_shell(path: Path) -> None:
     )
     assert args.extractor == card["extractor"] and args.humans == card["config"]["num_humans"]
     assert json.loads(args.reward) == card["config"]["reward"]
+
+
+def _check_policy_train_command(argv: list[str], card: dict, path: Path) -> None:
+    from crowdnav_geo.cli import build_parser
+    from crowdnav_geo.policies.cli import _config
+
+    args = build_parser().parse_args(argv[1:])
+    assert args.name == path.parent.name
+    assert (args.env, args.seed, args.n_envs, args.timesteps) == (
+        card["env_id"],
+        card["seed"],
+        card["n_envs"],
+        card["total_timesteps"],
+    )
+    assert json.loads(args.algo_kwargs or "{}") == card["algo_kwargs"]
+    config = _config(str(REPO / args.config) if args.config else None)
+    if args.forecaster:
+        config.setdefault("forecast", {})["name"] = args.forecaster
+    assert config == card["config"]
 
 
 @pytest.mark.parametrize("path", CARDS, ids=lambda p: p.parent.name)

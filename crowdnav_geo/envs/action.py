@@ -112,6 +112,29 @@ class HolonomicAction(ActionType):
         return vx, vy, _heading_of(vx, vy, heading)
 
 
+@register_action("residual")
+class ResidualAction(HolonomicAction):
+    """``Box(-1, 1, (2,))``: a correction to a base planner's holonomic action.
+
+    The velocity is that of :class:`HolonomicAction` for ``base + residual_scale * clip(action)``,
+    where ``base`` (set by the env from ``config.action.base_planner`` before every step) is the
+    planner's action for the current observation. With a zero action the robot does exactly what
+    the planner does.
+    """
+
+    def __init__(self, config: EnvConfig) -> None:
+        super().__init__(config)
+        self.scale = config.action.residual_scale
+        self.base = np.zeros(2)  # the base planner's action for the current observation
+
+    def velocity(self, action: Any, heading: float) -> tuple[float, float, float]:
+        """Add the clipped, scaled correction to the base action, then act as holonomic."""
+        a0, a1 = _two_floats(action)
+        a0 = self.base[0] + self.scale * min(1.0, max(-1.0, a0))
+        a1 = self.base[1] + self.scale * min(1.0, max(-1.0, a1))
+        return super().velocity((a0, a1), heading)
+
+
 @register_action("unicycle")
 class UnicycleAction(ActionType):
     """``Box(-1, 1, (2,))``: [speed, turn].

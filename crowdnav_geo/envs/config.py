@@ -83,15 +83,27 @@ class ObservationConfig:
 
 @dataclass
 class ActionConfig:
-    """Which action type. ``holonomic`` is ``Box(-1, 1, (2,))`` = velocity / preferred speed."""
+    """Which action type. ``holonomic`` is ``Box(-1, 1, (2,))`` = velocity / preferred speed.
+
+    ``residual`` is holonomic too, but the action is a correction added to what the planner
+    ``base_planner`` would do: ``base + residual_scale * action``, then clipped to the unit disc
+    (residual policy learning). The env runs the planner on every observation and shows its action
+    as the observation key ``base_action``.
+    """
 
     type: str = "holonomic"  # a name in crowdnav_geo.envs.action.ACTION_TYPES
     num_speeds: int = 5  # discrete only: speeds (exponentially spaced up to preferred speed)
     num_headings: int = 16  # discrete only: headings evenly spaced over the circle
+    base_planner: str = "mpc"  # residual only: a name in crowdnav_geo.policies.planners.PLANNERS
+    residual_scale: float = 0.5  # residual only: action units per unit of correction
 
     def __post_init__(self) -> None:
         if self.num_speeds < 1 or self.num_headings < 1:
             raise ConfigError("action.num_speeds and action.num_headings must be >= 1")
+        if not (math.isfinite(self.residual_scale) and 0.0 < self.residual_scale <= 2.0):
+            raise ConfigError(
+                f"action.residual_scale must be in (0, 2], got {self.residual_scale!r}"
+            )
 
 
 @dataclass

@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 
 from crowdnav_geo.config import config_to_dict
-from crowdnav_geo.envs.action import make_action_type
+from crowdnav_geo.envs.action import ResidualAction, make_action_type
 from crowdnav_geo.envs.config import (
     OBS_FRAMES,
     PRED_FRAMES,
@@ -124,6 +124,9 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
         self._action_type = make_action_type(self.config)
         self.observation_space = self._observation_type.space()
         self.action_space = self._action_type.space()
+        self._base_planner: Any = None
+        if isinstance(self._action_type, ResidualAction):
+            self._base_planner = self._make_base_planner()
         self.sim: Any = None
         self._sim_key: Any = None
         self._build_sim()
@@ -236,7 +239,22 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
         if new != (previous.forecast.name, previous.forecast.checkpoint):
             self._load_forecaster()
 
+    def _make_base_planner(self) -> Any:
+        """The residual action's planner; adds ``base_action`` to the observation space."""
+        from gymnasium import spaces
+
+        from crowdnav_geo.policies.planners import make_planner
+
+        if not isinstance(self.observation_space, spaces.Dict):
+            raise ConfigError("action.type 'residual' needs a Dict observation (e.g. 'crowd')")
+        planner = make_planner(self.config.action.base_planner)
+        base = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.observation_space = spaces.Dict({**self.observation_space.spaces, "base_action": base})
+        return planner
+
     def _begin_episode(self) -> None:
+        if self._base_planner is not None:
+            self._base_planner.reset()
         if self.config.scenario.startswith("replay"):
             # The number of replayed pedestrians changes between episodes; a fresh simulation
             # (about 2 ms; recordings are cached) keeps no per-pedestrian state from the last one.
@@ -395,6 +413,11 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
         assert self._forecast is not None
         observation = self._observation_type.observe(self._state_or_fail(), self._forecast)
         check_observation(observation, step=self._steps, agent="the robot")
+        if self._base_planner is not None:  # the planner acts once per step, on what it sees now
+            base = np.asarray(self._base_planner.act(observation), np.float32)
+            assert isinstance(self._action_type, ResidualAction)
+            self._action_type.base = base.astype(np.float64)
+            observation = {**observation, "base_action": base}
         return observation
 
     def _step_info(self, terms: dict[str, float]) -> dict[str, Any]:

@@ -8,6 +8,15 @@ both are averaged over every scored (forecast, pedestrian) pair. With sampling o
 take the best of the K samples per pair (best-of-K, as in Social GAN). Forecasts whose horizon
 runs past the end of the episode are not scored.
 
+The intrusion ratio is CrowdNav++'s test metric (``rl/evaluation.py`` and
+``crowd_sim/envs/crowd_sim_var_num.py`` of Shuijing725/CrowdNav_Prediction_AttnGraph, commit
+3907731): the share of control steps at which the robot's position lies within the robot radius
+plus the human's radius of where some human *actually* is during the next
+:data:`INTRUSION_HORIZON_S` (5 steps of 0.25 s there), i.e. scored against the true future, not the
+forecast, so it is comparable across forecasters (``none`` included). At the episode's end the
+last steps are scored on the future that exists. The forecast-based count (the robot inside a
+forecast disc, the intrusion reward term) is kept as ``forecast_intrusion_ratio``.
+
 Every scored pair is also counted by the *frames of history seen*: in how many of the 8 observed
 frames the pedestrian was present when the forecast was made (1 = it had just appeared; the rest
 were filled, see :func:`crowdnav_geo.envs.forecasting.fill_history`). Episode summaries carry that
@@ -27,6 +36,14 @@ from crowdnav_geo.envs.config import OBS_FRAMES, PRED_FRAMES
 from crowdnav_geo.envs.forecasting import HumanForecast, current_presence
 from crowdnav_geo.envs.state import CrowdState
 
+#: Look-ahead [s] of the intrusion ratio: CrowdNav++'s ``sim.predict_steps`` (5) x 0.25 s.
+INTRUSION_HORIZON_S = 1.25
+
+
+def intrusion_steps_ahead(dt: float) -> int:
+    """Control steps the intrusion ratio looks ahead: ``round(1.25 s / dt)``, at least 1."""
+    return max(1, round(INTRUSION_HORIZON_S / dt))
+
 
 class EpisodeMetrics:
     """Accumulates one episode's robot and forecast metrics.
@@ -44,6 +61,13 @@ class EpisodeMetrics:
         self.min_separation = math.inf
         self.discomfort_steps = 0
         self.intrusion_steps = 0
+        self.forecast_intrusion_steps = 0
+        self._ahead = intrusion_steps_ahead(dt)
+        # robot positions [m] (and radii) of the steps whose intrusion look-ahead is still open,
+        # oldest first, each with the count of future states seen and whether it intruded
+        self._open_robot: deque[tuple[np.ndarray, float]] = deque()
+        self._open_seen: deque[int] = deque()
+        self._open_hit: deque[bool] = deque()
         self._pending: deque[tuple[int, HumanForecast, np.ndarray | None]] = deque()
         # ring buffers of the last 12 true frames; frame g (1-based) lives in slots (g - 1) % 12
         # and that + 12, so that any 12 consecutive frames are one slice (no gather to score)
@@ -63,7 +87,13 @@ class EpisodeMetrics:
         self._seen_fde_sum = np.zeros(OBS_FRAMES + 1)
 
     def record_step(self, previous: CrowdState, state: CrowdState, intruded: bool) -> None:
-        """Add one control step that moved the robot from ``previous`` to ``state``."""
+        """Add one control step that moved the robot from ``previous`` to ``state``.
+
+        Args:
+            previous: The state before the step (its robot position opens an intrusion check).
+            state: The state after the step.
+            intruded: Whether the robot lay inside a forecast disc (the intrusion reward term).
+        """
         self.steps += 1
         dx, dy = state.robot_position - previous.robot_position
         self.path_length += math.hypot(dx, dy)
@@ -72,7 +102,32 @@ class EpisodeMetrics:
         if clearance < self.discomfort_distance:
             self.discomfort_steps += 1
         if intruded:
-            self.intrusion_steps += 1
+            self.forecast_intrusion_steps += 1
+        self._open_robot.append((previous.robot_position, previous.robot_radius))
+        self._open_seen.append(0)
+        self._open_hit.append(False)
+        self._check_intrusions(state)
+
+    def _check_intrusions(self, state: CrowdState) -> None:
+        """Score the open steps' robot positions against the humans' true positions in ``state``."""
+        present = state.human_present
+        if present.any():
+            robot = np.array([p for p, _ in self._open_robot])  # [K, 2]
+            radii = np.array([r for _, r in self._open_robot])  # [K]
+            limits = state.human_radii[present] + radii[:, None]  # [K, H]
+            offsets = robot[:, None, :] - state.human_positions[present][None]  # [K, H, 2]
+            inside = ((offsets**2).sum(-1) < limits**2).any(axis=1)  # [K]
+            for k in np.flatnonzero(inside):
+                self._open_hit[k] = True
+        for k in range(len(self._open_seen)):
+            self._open_seen[k] += 1
+        while self._open_seen and self._open_seen[0] >= self._ahead:
+            self._close_oldest()
+
+    def _close_oldest(self) -> None:
+        self._open_robot.popleft()
+        self._open_seen.popleft()
+        self.intrusion_steps += int(self._open_hit.popleft())
 
     @property
     def needs_frames(self) -> bool:
@@ -180,6 +235,8 @@ class EpisodeMetrics:
             outcome: "success", "collision" or "timeout".
             nav_time: simulated time at the end [s].
         """
+        while self._open_seen:  # the last steps: scored on the future the episode has
+            self._close_oldest()
         steps = max(self.steps, 1)
         sampled = self._sampled_pairs
         return {
@@ -192,6 +249,7 @@ class EpisodeMetrics:
             "min_separation": self.min_separation,
             "discomfort_frequency": self.discomfort_steps / steps,
             "intrusion_ratio": self.intrusion_steps / steps,
+            "forecast_intrusion_ratio": self.forecast_intrusion_steps / steps,
             "forecast_ade": self.ade if self.pairs_scored else None,
             "forecast_fde": self.fde if self.pairs_scored else None,
             "forecast_min_ade": self._min_ade_sum / sampled if sampled else None,
@@ -327,6 +385,7 @@ def aggregate_episodes(episodes: Iterable[Mapping[str, Any]]) -> dict[str, float
         "path_length": mean([r["path_length"] for r in successes]),
         "discomfort_frequency": mean([r["discomfort_frequency"] for r in rows]),
         "intrusion_ratio": mean([r["intrusion_ratio"] for r in rows]),
+        "forecast_intrusion_ratio": mean([r.get("forecast_intrusion_ratio", 0.0) for r in rows]),
         "min_separation": mean([r["min_separation"] for r in rows]),
         "forecast_ade": pair_weighted("forecast_ade"),
         "forecast_fde": pair_weighted("forecast_fde"),

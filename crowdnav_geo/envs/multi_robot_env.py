@@ -89,6 +89,11 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
         self.possible_agents = [f"robot_{i}" for i in range(num_robots)]
         self.agents: list[str] = []
         self._observation_type = make_observation_type(self.config)
+        if self.config.action.type == "residual":
+            raise ConfigError(
+                "action.type 'residual' is single-robot only (one base planner per env); "
+                "use 'holonomic' here"
+            )
         self._action_type = make_action_type(self.config)
         crowd_space = self._observation_type.space()
         assert isinstance(crowd_space, spaces.Dict)

@@ -40,6 +40,18 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     train.add_argument(
         "--checkpoint-every", type=int, default=50_000, help="env steps between checkpoints"
     )
+    train.add_argument(
+        "--algo-kwargs",
+        default=None,
+        help="JSON object of SB3 algorithm arguments, e.g. '{\"n_steps\": 256}' "
+        '(its "policy_kwargs" merge with the extractor\'s)',
+    )
+    train.add_argument(
+        "--max-minutes",
+        type=float,
+        default=None,
+        help="stop training after this much wall-clock time (resumes count what came before)",
+    )
     train.add_argument("--no-tensorboard", action="store_true", help="do not log to <out>/tb")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
     train.set_defaults(func=run_train)
@@ -83,6 +95,20 @@ def _config(path: str | None) -> dict[str, Any]:
     return config
 
 
+def _json_object(text: str | None, flag: str) -> dict[str, Any]:
+    if text is None:
+        return {}
+    import json
+
+    try:
+        value = json.loads(text)
+    except ValueError as error:
+        raise ConfigError(f"{flag}: not valid JSON ({error})") from None
+    if not isinstance(value, dict):
+        raise ConfigError(f"{flag}: must be a JSON object, got {type(value).__name__}")
+    return value
+
+
 def run_train(args: argparse.Namespace) -> int:
     """Train and print the card's test table."""
     import crowdnav_geo  # noqa: F401  (registers the ids)
@@ -93,7 +119,10 @@ def run_train(args: argparse.Namespace) -> int:
         raise ConfigError(f"--timesteps must be >= 1, got {args.timesteps}")
     if args.eval_episodes < 0:
         raise ConfigError(f"--eval-episodes must be >= 0, got {args.eval_episodes}")
+    if args.max_minutes is not None and not args.max_minutes > 0:
+        raise ConfigError(f"--max-minutes must be > 0, got {args.max_minutes}")
     config = _config(args.config)
+    algo_kwargs = _json_object(args.algo_kwargs, "--algo-kwargs")
     name = args.name or f"{args.algo}_{args.env.lower().replace('-', '_')}_seed{args.seed}"
     out = Path(args.out) if args.out else AGENTS_DIR / name
     command = shlex.join(["crowdgeo", "policy", "train", *sys.argv[3:]])
@@ -112,6 +141,8 @@ def run_train(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         tensorboard=not args.no_tensorboard,
         command=command,
+        algo_kwargs=algo_kwargs,
+        max_seconds=None if args.max_minutes is None else 60.0 * args.max_minutes,
     )
     print(f"wrote {out}/model.zip and card.json ({card['train_seconds']:.0f} s of training)")
     if card["eval"]:

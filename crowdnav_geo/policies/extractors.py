@@ -4,6 +4,8 @@
 forecast) with a shared MLP, pools the embeddings with masked attention scored against the robot's
 own embedding (in the spirit of CrowdNav's SARL), and concatenates the pooled crowd with the robot
 features. Empty slots get no attention weight; with no human at all the crowd feature is zero.
+With a residual action (``config.action.type = "residual"``) the base planner's action
+(``base_action``) joins the robot features.
 
 Example:
     >>> from stable_baselines3 import PPO
@@ -33,7 +35,10 @@ class CrowdAttentionExtractor(BaseFeaturesExtractor):
     def __init__(self, observation_space: gym.spaces.Dict, hidden: int = 64) -> None:
         super().__init__(observation_space, features_dim=2 * hidden)
         self.max_humans = int(gym.spaces.utils.flatdim(observation_space["human_mask"]))
+        self.has_base = "base_action" in observation_space.spaces
         robot_dim = int(gym.spaces.utils.flatdim(observation_space["robot"]))
+        if self.has_base:
+            robot_dim += int(gym.spaces.utils.flatdim(observation_space["base_action"]))
         human_dim = len(HUMAN_FEATURES) + PRED_FRAMES * len(FORECAST_FEATURES)
         self.robot_net = nn.Sequential(nn.Linear(robot_dim, hidden), nn.ReLU())
         self.human_net = nn.Sequential(
@@ -47,6 +52,8 @@ class CrowdAttentionExtractor(BaseFeaturesExtractor):
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
         """Features [B, 2 * hidden] from a batch of observations."""
         robot = observations["robot"]  # [B, 8]
+        if self.has_base:
+            robot = torch.cat([robot, observations["base_action"]], dim=-1)  # [B, 10]
         batch, k = robot.shape[0], self.max_humans
         humans = observations["humans"].reshape(batch, k, -1)
         forecasts = observations["forecasts"].reshape(batch, k, -1)

@@ -62,6 +62,7 @@ class MpcPlannerConfig:
     smoothness_weight: float = 0.2
     discount: float = 0.9  # per frame
     max_lag: float = 0.8  # [s] largest forecast age the re-anchoring assumes
+    velocity_blend: float = 3.2  # [s] forecast weight ramps 0 -> 1 over this (rest: current vel.)
     seed: int = 0  # of the perturbations and the forecast draws (re-drawn at reset)
 
     def __post_init__(self) -> None:
@@ -158,7 +159,11 @@ class MpcPlanner(Planner):
             index = np.arange(len(rows))[:, None]
             at = path[index, low] + frac * (path[index, low + 1] - path[index, low])
             sp = spread[index, low] + frac * (spread[index, low + 1] - spread[index, low])
-            mean[has] = at[:, 1:] + (now[has] - at[:, 0])[:, None]
+            anchored = at[:, 1:] + (now[has] - at[:, 0])[:, None]
+            if c.velocity_blend > 0.0:  # near term: the current velocity, read every step
+                weight = np.clip(self._times / c.velocity_blend, 0.0, 1.0)[None, :, None]
+                anchored = weight * anchored + (1.0 - weight) * mean[has]
+            mean[has] = anchored
             sx, sy, rho = sp[:, 1:, 0], sp[:, 1:, 1], np.clip(sp[:, 1:, 2], -0.99, 0.99)
             chol[has, :, 0, 0] = sx
             chol[has, :, 1, 0] = rho * sy

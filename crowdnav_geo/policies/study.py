@@ -208,8 +208,6 @@ def column_table(column: str, cells: Sequence[Cell]) -> list[str]:
             missing.append(cell.label)
             continue
         metrics = dict(data["metrics"])
-        if cell.forecaster == "none":  # no forecast: nothing to intrude into, nothing to score
-            metrics["intrusion_ratio"] = None
         row = [format_cell(metrics, key, fmt) for key, _, fmt in REPORT_COLUMNS]
         lines.append(f"| {cell.label} | {data['episodes']} | " + " | ".join(row) + " |")
     if missing:
@@ -327,9 +325,10 @@ def write_report(cells: Sequence[Cell]) -> Path:
         "`python -m crowdnav_geo.policies.study --episodes 500`. One JSON per cell in "
         "`docs/results/navigation/`. Every cell runs the same test seeds, 10000 onwards; rates "
         "carry 95 % Wilson intervals; nav. time and path length are over successful episodes; "
-        "discomfort is the share of steps closer than 0.2 m to a human; intrusion the share of "
-        "steps inside a human's forecast disc (forecast ``none``: never), the CrowdNav++ metric "
-        "with our 4.8 s forecasts; ADE/FDE score the forecasts online (``none``: n/a). "
+        "discomfort is the share of steps closer than 0.2 m to a human; intrusion is CrowdNav++'s "
+        "test metric, the share of steps at which the robot stands where a human actually is "
+        "within the next 1.25 s (true future, so it is comparable across forecasters); ADE/FDE "
+        "score the forecasts online (``none``: n/a). "
         "Planners that ignore forecasts (orca, social_force, goal) run once, with ``none``.",
         "",
         "How to read the forecaster rows: with ``none`` the predictive and MPC planners still "

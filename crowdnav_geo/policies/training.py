@@ -92,16 +92,19 @@ def _latest_checkpoint(folder: Path) -> tuple[Path, int] | None:
     return best
 
 
-def _callbacks(out: Path, every: int, total: int, done: int, progress: bool) -> list[Any]:
+def _callbacks(
+    out: Path, every: int, total: int, done: int, progress: bool, deadline: float | None = None
+) -> list[Any]:
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Periodic(BaseCallback):
-        """Atomic resumable checkpoints every ``every`` env steps, and a tqdm bar."""
+        """Atomic resumable checkpoints every ``every`` env steps, a tqdm bar, and a deadline."""
 
         def __init__(self) -> None:
             super().__init__()
             self.next_save = (done // every + 1) * every if every > 0 else None
             self.bar: Any = None
+            self.stopped_early = False
 
         def _on_training_start(self) -> None:
             if progress:
@@ -119,6 +122,9 @@ def _callbacks(out: Path, every: int, total: int, done: int, progress: bool) -> 
                     if old.name != f"step_{steps}.zip":
                         old.unlink(missing_ok=True)
                 self.next_save += every
+            if deadline is not None and time.perf_counter() >= deadline:
+                self.stopped_early = True
+                return False  # SB3 ends learn(); the caller saves the model
             return True
 
         def _on_training_end(self) -> None:
@@ -146,6 +152,7 @@ def train_agent(
     tensorboard: bool = True,
     command: str = "",
     algo_kwargs: Mapping[str, Any] | None = None,
+    max_seconds: float | None = None,
 ) -> dict[str, Any]:
     """Train an SB3 agent on ``env_id``; write ``out_dir/model.zip`` and ``out_dir/card.json``.
 
@@ -172,7 +179,10 @@ def train_agent(
         progress: Show a tqdm progress bar.
         tensorboard: Log to ``out_dir/tb`` (needs the ``tensorboard`` extra).
         command: The shell command that produced it, recorded in the card.
-        algo_kwargs: Extra keyword arguments of the SB3 algorithm.
+        algo_kwargs: Extra keyword arguments of the SB3 algorithm; its ``policy_kwargs`` are
+            merged with the extractor's.
+        max_seconds: Wall-clock training budget [s], counting earlier runs of a resumed folder;
+            training stops at the first step past it (the card records the steps reached).
 
     Returns:
         The card.
@@ -199,6 +209,7 @@ def train_agent(
     env = _make_env(env_id, config, n_envs, algo)
     env.seed(seed)
     kwargs = dict(algo_kwargs or {})
+    policy_kwargs = {**_policy_kwargs(extractor), **dict(kwargs.pop("policy_kwargs", {}) or {})}
     if tensorboard:
         _require_tensorboard()
         kwargs.setdefault("tensorboard_log", str(out / "tb"))
@@ -214,15 +225,17 @@ def train_agent(
             seed=seed,
             device="cpu",
             verbose=0,
-            policy_kwargs=_policy_kwargs(extractor),
+            policy_kwargs=policy_kwargs,
             **kwargs,
         )
     start = time.perf_counter()
     previous_seconds = _read_json(out / CHECKPOINT_DIR / "time.json").get("seconds", 0.0)
+    deadline = None if max_seconds is None else start + max_seconds - previous_seconds
+    callbacks = _callbacks(out, checkpoint_every, total_timesteps, done, progress, deadline)
     model.learn(
         total_timesteps=max(0, total_timesteps - done),
         reset_num_timesteps=resume is None,
-        callback=_callbacks(out, checkpoint_every, total_timesteps, done, progress),
+        callback=callbacks,
         tb_log_name=algo,
     )
     train_seconds = previous_seconds + time.perf_counter() - start
@@ -239,6 +252,10 @@ def train_agent(
         "n_envs": n_envs,
         "extractor": extractor,
         "total_timesteps": total_timesteps,
+        "timesteps_done": int(model.num_timesteps),
+        "stopped_at_time_limit": bool(callbacks[0].stopped_early),
+        "max_seconds": max_seconds,
+        "algo_kwargs": dict(algo_kwargs or {}),
         "train_seconds": train_seconds,
         "resumed_from_step": done,
         "command": command,
