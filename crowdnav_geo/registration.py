@@ -37,6 +37,11 @@ to one frame (0.4 s) old when read. Remaining differences from the anchors:
   12 frames of 0.4 s (4.8 s).
 - The 5 m sensor range hides humans by centre distance; CrowdNav++ keeps invisible humans' last
   observed states (extrapolated); here they are simply absent from the observation.
+- The intrusion ratio follows CrowdNav++'s test (``rl/evaluation.py``, commit 3907731): the share
+  of steps at which the robot's position lies within robot radius + human radius of a human's
+  true position during the next 1.25 s. CrowdNav++ takes that future from its own look-ahead of
+  the humans and does not count the episode's last step; here it is the positions the humans
+  actually took, and the last steps are scored on the future the episode has.
 - Success is the robot's centre within 0.3 m of the goal (CrowdNav: within the robot radius,
   0.3 m); the episode seeds are ours (:data:`TEST_SEEDS`), not the anchors' case numbering.
 """

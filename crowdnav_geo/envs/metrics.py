@@ -117,8 +117,8 @@ class EpisodeMetrics:
             limits = state.human_radii[present] + radii[:, None]  # [K, H]
             offsets = robot[:, None, :] - state.human_positions[present][None]  # [K, H, 2]
             inside = ((offsets**2).sum(-1) < limits**2).any(axis=1)  # [K]
-            for k in np.flatnonzero(inside):
-                self._open_hit[k] = True
+            for hit in np.flatnonzero(inside).tolist():
+                self._open_hit[hit] = True
         for k in range(len(self._open_seen)):
             self._open_seen[k] += 1
         while self._open_seen and self._open_seen[0] >= self._ahead:

@@ -22,8 +22,12 @@ with sums weighted by 1 / substeps. Forecasts are refreshed every 0.4 s while th
 be shorter (0.25 s in the CrowdNav protocols), so a forecast can be up to one frame old when it is
 read: the planner re-anchors it, estimating from the human's current position how far along the
 forecast path the human already is (at most ``max_lag`` s) and shifting the path to start where
-the human is now. Humans without a forecast (forecaster ``none``) are extrapolated at constant
-velocity with zero spread.
+the human is now. The near term comes mostly from the human's current velocity (read every
+control step, where the forecast's last frame may be 0.4 s old): the re-anchored forecast's weight
+ramps linearly from 0 now to 1 at ``velocity_blend`` seconds. On the CrowdNav++ protocol with
+``gnn``, validation seeds 30000-30199 (not the test set), success was 0.865 at 0 s, 0.910 at
+0.8 s, 0.945 at 1.6 s and 0.970 at 3.2 s, the default (forecaster ``none``: 0.965). Humans without
+a forecast (forecaster ``none``) are extrapolated at constant velocity with zero spread.
 """
 
 from __future__ import annotations

@@ -32,6 +32,9 @@ from crowdnav_geo.policies.evaluation import (
     with_intervals,
 )
 
+#: Bumped when a cell's numbers change meaning; cells of another version are run again.
+#: 2: intrusion against the true future (CrowdNav++'s test metric); MPC velocity blend 3.2 s.
+STUDY_VERSION = 2
 RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results"
 CELL_DIR = RESULTS / "navigation"
 FIRST_SEED = 10_000
@@ -149,6 +152,8 @@ def load_cell(cell: Cell) -> dict[str, Any] | None:
     if not path.exists():
         return None
     data: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+    if data.get("version") != STUDY_VERSION:
+        return None  # measured with older metrics or planners: run again
     return data
 
 
@@ -173,6 +178,7 @@ def run_cell(cell: Cell, episodes: int, chunk: int) -> dict[str, Any]:
         seconds += time.perf_counter() - start
         per_episode += [json_ready(e) for e in result["per_episode"]]
         stored = {
+            "version": STUDY_VERSION,
             "column": cell.column,
             "env_id": COLUMNS[cell.column],
             "policy": cell.policy,
@@ -314,6 +320,45 @@ def findings() -> list[str]:
     return lines
 
 
+def agent_findings(cells: Sequence[Cell]) -> list[str]:
+    """Each trained agent against its base planner (residual agents) on the same test seeds."""
+    from crowdnav_geo.policies.training import AGENTS_DIR
+
+    lines = []
+    for cell in cells:
+        data = load_cell(cell) if cell.agent else None
+        if data is None:
+            continue
+        card = json.loads((AGENTS_DIR / cell.policy / "card.json").read_text(encoding="utf-8"))
+        action = card.get("config", {}).get("action", {})
+        minutes = card.get("train_seconds", 0.0) / 60.0
+        what = (
+            f"{card['algorithm']}, {card.get('timesteps_done', card['total_timesteps']):,} steps "
+            f"in {minutes:.0f} min"
+        )
+        if action.get("type") != "residual":
+            lines.append(f"- {cell.label} ({what}): success {_rate(data, 'success_rate')}.")
+            continue
+        planner = action.get("base_planner", "mpc")
+        base = load_cell(Cell(cell.column, planner, cell.forecaster))
+        line = (
+            f"- {cell.label} ({what}; a residual on {planner}, scale "
+            f"{action.get('residual_scale', 0.5)}), {cell.column}: success "
+            f"{_rate(data, 'success_rate')}, collision {_rate(data, 'collision_rate')} "
+            f"({data['episodes']} episodes)"
+        )
+        if base is not None:
+            apart = _apart(data, base, "success_rate") or _apart(data, base, "collision_rate")
+            line += (
+                f"; its base planner alone ({planner} + {cell.forecaster}): success "
+                f"{_rate(base, 'success_rate')}, collision {_rate(base, 'collision_rate')} "
+                f"({base['episodes']} episodes): "
+                + ("beyond the intervals" if apart else "within the intervals")
+            )
+        lines.append(line + ".")
+    return lines
+
+
 def write_report(cells: Sequence[Cell]) -> Path:
     """Regenerate ``docs/results/navigation.md`` (and the plot) from the stored cells."""
     from crowdnav_geo import registration
@@ -335,8 +380,17 @@ def write_report(cells: Sequence[Cell]) -> Path:
         "extrapolate every shown human at its *current* velocity (read every 0.25 s step), so "
         "``none`` means no learned or look-ahead forecast, not no motion model. A forecast is made "
         "at each 0.4 s history frame and held until the next, so at the protocols' 0.25 s step it "
-        "is up to 0.4 s old when read: the MPC re-anchors it to each human's current position, the "
-        "predictive planner does not. Cells with fewer than 200 episodes are partial runs.",
+        "is up to 0.4 s old when read: the MPC re-anchors it to each human's current position and "
+        "blends it with the current velocity, whose weight falls linearly from 1 now to 0 at "
+        "3.2 s (``velocity_blend``, chosen on validation seeds 30000-30199); the predictive "
+        "planner does neither. Cells with fewer than 200 episodes are partial runs.",
+        "",
+        "Trained agents (rows named after their folder under ``agents/``) are SB3 PPO policies. "
+        "A *residual* agent acts through ``config.action.type = 'residual'``: its action is a "
+        "correction added to its base planner's (``base + 0.5 * action``, in units of the "
+        "preferred speed), and it sees the planner's action in its observation; so it starts "
+        "as good as the planner and PPO learns what to change. Its card holds the training "
+        "command, time and steps.",
         "",
     ]
     for column, env_id in COLUMNS.items():
@@ -348,7 +402,7 @@ def write_report(cells: Sequence[Cell]) -> Path:
             lines += ["Published by the anchor (its own simulator):", ""]
             lines += [f"- {name}: {figures} ({source})" for _, name, figures, source in anchors]
             lines.append("")
-    found = findings()
+    found = [*agent_findings(cells), *findings()]
     if not any(cell.agent for cell in cells):
         found.append(
             "- No trained agent (PPO/SAC) has a card on a study column yet, so there are no agent "
@@ -370,7 +424,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     import crowdnav_geo  # noqa: F401
 
     parser = argparse.ArgumentParser(description="Run the navigation study (resumable).")
-    parser.add_argument("--episodes", type=int, default=500, help="episodes per cell")
+    parser.add_argument("--episodes", type=int, default=500, help="episodes per planner cell")
+    parser.add_argument(
+        "--agent-episodes", type=int, default=500, help="episodes per trained-agent cell"
+    )
     parser.add_argument("--chunk", type=int, default=25, help="episodes between saves")
     parser.add_argument("--only", nargs="*", default=None, help="cell keys (prefix match)")
     parser.add_argument("--report-only", action="store_true", help="only rewrite the report")
@@ -380,10 +437,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         for cell in cells:
             if args.only is not None and not any(cell.key.startswith(p) for p in args.only):
                 continue
+            episodes = args.agent_episodes if cell.agent else args.episodes
             stored = load_cell(cell)
-            if stored is not None and stored["episodes"] >= args.episodes:
+            if stored is not None and stored["episodes"] >= episodes:
                 continue
-            run_cell(cell, args.episodes, args.chunk)
+            run_cell(cell, episodes, args.chunk)
             write_report(cells)
     print(f"wrote {write_report(cells)}")
     return 0

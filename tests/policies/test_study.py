@@ -31,3 +31,15 @@ def test_every_cell_is_listed_once_and_reactive_planners_run_once():
     assert len(keys) == len(set(keys))
     assert not [c for c in cells if c.policy in study.REACTIVE_PLANNERS and c.forecaster != "none"]
     assert {c.column for c in cells} == set(study.COLUMNS)
+
+
+def test_cells_of_an_older_study_version_are_run_again(tmp_path, monkeypatch):
+    import json
+
+    monkeypatch.setattr(study, "CELL_DIR", tmp_path / "navigation")
+    cell = study.Cell("CrowdNav", "goal", "none")
+    stored = study.run_cell(cell, episodes=1, chunk=1)
+    assert stored["version"] == study.STUDY_VERSION and study.load_cell(cell) is not None
+    path = tmp_path / "navigation" / f"{cell.key}.json"
+    path.write_text(json.dumps({**stored, "version": study.STUDY_VERSION - 1}))
+    assert study.load_cell(cell) is None  # its numbers mean something else now
