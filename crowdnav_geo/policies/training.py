@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import platform
+import shlex
 import shutil
 import tempfile
 import time
@@ -268,6 +269,9 @@ def train_agent(
             out, env_id, episodes=eval_episodes, seed=eval_seed, progress=progress
         )
         card["eval"] = {k: v for k, v in result.items() if k != "per_episode"}
+        agent = ["--agent", _shown_path(out), "--env", env_id]
+        test_set = ["--episodes", str(eval_episodes), "--seed", str(result["first_seed"])]
+        card["eval"]["command"] = shlex.join(["crowdgeo", "policy", "evaluate", *agent, *test_set])
     else:
         card["eval"] = None
     atomic_write_json(out / "card.json", card)
@@ -307,6 +311,14 @@ def train_ppo(
         tensorboard=False,
         command=command,
     )
+
+
+def _shown_path(folder: Path) -> str:
+    """``folder`` relative to the checkout when inside it (as the card's commands show it)."""
+    try:
+        return str(folder.resolve().relative_to(AGENTS_DIR.parent))
+    except ValueError:
+        return str(folder)
 
 
 def _require_tensorboard() -> None:
