@@ -280,6 +280,21 @@ def _apart(a: dict[str, Any], b: dict[str, Any], key: str) -> bool:
     return bool(ci_a[1] < ci_b[0] or ci_b[1] < ci_a[0])
 
 
+def _mean_interval(data: dict[str, Any], key: str) -> tuple[float, float, float]:
+    """Mean of a per-episode value and its normal-approximation 95 % interval."""
+    values = [float(e[key]) for e in data["per_episode"] if e.get(key) is not None]
+    n = len(values)
+    mean = sum(values) / max(n, 1)
+    spread = math.sqrt(sum((v - mean) ** 2 for v in values) / max(n - 1, 1))
+    half = 1.959963984540054 * spread / math.sqrt(max(n, 1))
+    return mean, mean - half, mean + half
+
+
+def _intrusion(data: dict[str, Any]) -> str:
+    mean, low, high = _mean_interval(data, "intrusion_ratio")
+    return f"{100 * mean:.1f} % [{100 * low:.1f}, {100 * high:.1f}]"
+
+
 def findings() -> list[str]:
     """Comparisons computed from the stored cells (only those both of whose cells exist)."""
     lines = []
@@ -310,12 +325,19 @@ def findings() -> list[str]:
                 continue
             gain = other["metrics"]["success_rate"] - base["metrics"]["success_rate"]
             apart = _apart(other, base, "success_rate") or _apart(other, base, "collision_rate")
+            ours, theirs = (
+                _mean_interval(other, "intrusion_ratio"),
+                _mean_interval(base, "intrusion_ratio"),
+            )
+            intrusion_apart = ours[2] < theirs[1] or theirs[2] < ours[1]
             lines.append(
                 f"- {planner}, 20 humans, {forecaster} vs none: success "
                 f"{_rate(other, 'success_rate')} vs {_rate(base, 'success_rate')} "
                 f"({gain:+.3f}), collision {_rate(other, 'collision_rate')} vs "
                 f"{_rate(base, 'collision_rate')}: "
-                + ("beyond the intervals." if apart else "within the intervals.")
+                + ("beyond the intervals" if apart else "within the intervals")
+                + f"; intrusion {_intrusion(other)} vs {_intrusion(base)}: "
+                + ("beyond the intervals." if intrusion_apart else "within the intervals.")
             )
     return lines
 
