@@ -15,6 +15,7 @@ import shlex
 import shutil
 import tempfile
 import time
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -263,6 +264,9 @@ def train_agent(
         "versions": _versions(),
         "observation_space": _space_summary(model.observation_space),
     }
+    base = base_planner_config(env_id, config)
+    if base is not None:
+        card["base_planner_config"] = base
     if eval_episodes > 0:
         atomic_write_json(out / "card.json", {**card, "eval": None})
         result = evaluate_policy(
@@ -354,6 +358,23 @@ def _forecaster_of(env_id: str, config: Mapping[str, Any]) -> str:
     return make_env_config(preset, config).forecast.name
 
 
+def base_planner_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The residual action's base planner and its config fields, else None (not residual)."""
+    import dataclasses
+
+    from crowdnav_geo.envs.config import make_env_config
+    from crowdnav_geo.policies.planners import make_planner
+
+    preset = gym.spec(env_id).kwargs.get("preset", "circle_crossing")
+    action = make_env_config(preset, config).action
+    if action.type != "residual":
+        return None
+    planner_config: Any = getattr(make_planner(action.base_planner), "config", None)
+    is_instance = dataclasses.is_dataclass(planner_config) and not isinstance(planner_config, type)
+    fields: dict[str, Any] = dataclasses.asdict(planner_config) if is_instance else {}
+    return {"name": action.base_planner, **fields}
+
+
 def _space_summary(space: Any) -> dict[str, list[int]]:
     return {key: list(sub.shape) for key, sub in space.spaces.items()}
 
@@ -440,6 +461,13 @@ def agent_policy(
     if trained != wanted:
         raise CheckpointError(
             f"{folder}: trained with the {trained!r} forecaster, asked to run with {wanted!r}"
+        )
+    trained_base = card.get("base_planner_config")
+    if trained_base is not None and trained_base != base_planner_config(env_id, config):
+        warnings.warn(
+            f"{folder}: its base planner's config differs from this version's "
+            f"({trained_base}); the agent was trained on the one in its card",
+            stacklevel=2,
         )
     probe = gym.make(env_id, config=config)
     try:

@@ -137,3 +137,20 @@ def test_training_stops_at_its_wall_clock_budget(tmp_path):
     )
     assert card["stopped_at_time_limit"] and card["timesteps_done"] < 100_000
     assert (tmp_path / "budget" / "model.zip").is_file()
+
+
+def test_residual_agent_cards_pin_their_base_planner(tmp_path):
+    import json
+    import shutil
+
+    from crowdnav_geo.policies.training import AGENTS_DIR, agent_policy, base_planner_config
+
+    shipped = AGENTS_DIR / "ppo_residual_mpc_crowdnav_gnn"
+    card = json.loads((shipped / "card.json").read_text())
+    assert card["base_planner_config"] == base_planner_config(card["env_id"], card["config"])
+    copy = tmp_path / "agent"
+    shutil.copytree(shipped, copy, ignore=shutil.ignore_patterns("tb", "checkpoints"))
+    card["base_planner_config"]["velocity_blend"] = 0.0
+    (copy / "card.json").write_text(json.dumps(card))
+    with pytest.warns(UserWarning, match="base planner"):
+        agent_policy(copy, card["env_id"])
