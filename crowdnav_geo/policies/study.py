@@ -378,6 +378,51 @@ def agent_findings(cells: Sequence[Cell]) -> list[str]:
                 + ("beyond the intervals" if apart else "within the intervals")
             )
         lines.append(line + ".")
+    return lines + agent_forecaster_findings(cells)
+
+
+def _recipe(card: dict[str, Any]) -> str:
+    """A card's training recipe with the forecaster left out (same recipe: comparable agents)."""
+    config = json.loads(json.dumps(card.get("config", {})))
+    config.get("forecast", {}).pop("name", None)
+    keys = ("env_id", "algorithm", "algo_kwargs", "n_envs", "seed", "extractor")
+    return json.dumps([config, [card.get(k) for k in keys]], sort_keys=True)
+
+
+def agent_forecaster_findings(cells: Sequence[Cell]) -> list[str]:
+    """Agents trained by the same recipe with a forecaster and with ``none``, compared."""
+    from crowdnav_geo.policies.training import AGENTS_DIR
+
+    by_recipe: dict[str, dict[str, tuple[Cell, dict[str, Any]]]] = {}
+    for cell in cells:
+        data = load_cell(cell) if cell.agent else None
+        if data is None:
+            continue
+        card = json.loads((AGENTS_DIR / cell.policy / "card.json").read_text(encoding="utf-8"))
+        by_recipe.setdefault(_recipe(card), {})[cell.forecaster] = (cell, data)
+    lines = []
+    for agents in by_recipe.values():
+        if "none" not in agents:
+            continue
+        base_cell, base = agents["none"]
+        for forecaster, (cell, data) in sorted(agents.items()):
+            if forecaster == "none":
+                continue
+            apart = _apart(data, base, "success_rate") or _apart(data, base, "collision_rate")
+            ours, theirs = (
+                _mean_interval(data, "intrusion_ratio"),
+                _mean_interval(base, "intrusion_ratio"),
+            )
+            intrusion_apart = ours[2] < theirs[1] or theirs[2] < ours[1]
+            lines.append(
+                f"- Trained agents, {cell.column}, same recipe, {forecaster} ({cell.policy}) vs "
+                f"none ({base_cell.policy}): success {_rate(data, 'success_rate')} vs "
+                f"{_rate(base, 'success_rate')}, collision {_rate(data, 'collision_rate')} vs "
+                f"{_rate(base, 'collision_rate')}: "
+                + ("beyond the intervals" if apart else "within the intervals")
+                + f"; intrusion {_intrusion(data)} vs {_intrusion(base)}: "
+                + ("beyond the intervals." if intrusion_apart else "within the intervals.")
+            )
     return lines
 
 
