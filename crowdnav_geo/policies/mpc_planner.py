@@ -26,7 +26,8 @@ the human is now. The near term comes mostly from the human's current velocity (
 control step, where the forecast's last frame may be 0.4 s old): the re-anchored forecast's weight
 ramps linearly from 0 now to 1 at ``velocity_blend`` seconds. On the CrowdNav++ protocol with
 ``gnn``, validation seeds 30000-30199 (not the test set), success was 0.865 at 0 s, 0.910 at
-0.8 s, 0.945 at 1.6 s and 0.970 at 3.2 s, the default (forecaster ``none``: 0.965). Humans without
+0.8 s, 0.945 at 1.6 s and 0.970 at 3.2 s, the default (forecaster ``none``: 0.965;
+``python benchmarks/mpc_velocity_blend.py``). Humans without
 a forecast (forecaster ``none``) are extrapolated at constant velocity with zero spread.
 """
 
