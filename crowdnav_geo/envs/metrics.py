@@ -64,9 +64,9 @@ class EpisodeMetrics:
         self.forecast_intrusion_steps = 0
         self._ahead = intrusion_steps_ahead(dt)
         # robot positions [m] (and radii) of the steps whose intrusion look-ahead is still open,
-        # oldest first, each with the count of future states seen and whether it intruded
+        # oldest first (the i-th oldest of n has seen n - i future states), and whether each
+        # intruded
         self._open_robot: deque[tuple[np.ndarray, float]] = deque()
-        self._open_seen: deque[int] = deque()
         self._open_hit: deque[bool] = deque()
         self._pending: deque[tuple[int, HumanForecast, np.ndarray | None]] = deque()
         # ring buffers of the last 12 true frames; frame g (1-based) lives in slots (g - 1) % 12
@@ -104,7 +104,6 @@ class EpisodeMetrics:
         if intruded:
             self.forecast_intrusion_steps += 1
         self._open_robot.append((previous.robot_position, previous.robot_radius))
-        self._open_seen.append(0)
         self._open_hit.append(False)
         self._check_intrusions(state)
 
@@ -119,14 +118,11 @@ class EpisodeMetrics:
             inside = ((offsets**2).sum(-1) < limits**2).any(axis=1)  # [K]
             for hit in np.flatnonzero(inside).tolist():
                 self._open_hit[hit] = True
-        for k in range(len(self._open_seen)):
-            self._open_seen[k] += 1
-        while self._open_seen and self._open_seen[0] >= self._ahead:
+        while len(self._open_robot) >= self._ahead:  # the oldest has seen its whole look-ahead
             self._close_oldest()
 
     def _close_oldest(self) -> None:
         self._open_robot.popleft()
-        self._open_seen.popleft()
         self.intrusion_steps += int(self._open_hit.popleft())
 
     @property
@@ -235,7 +231,7 @@ class EpisodeMetrics:
             outcome: "success", "collision" or "timeout".
             nav_time: simulated time at the end [s].
         """
-        while self._open_seen:  # the last steps: scored on the future the episode has
+        while self._open_robot:  # the last steps: scored on the future the episode has
             self._close_oldest()
         steps = max(self.steps, 1)
         sampled = self._sampled_pairs

@@ -295,6 +295,19 @@ def _intrusion(data: dict[str, Any]) -> str:
     return f"{100 * mean:.1f} % [{100 * low:.1f}, {100 * high:.1f}]"
 
 
+def _versus(ours: dict[str, Any], theirs: dict[str, Any]) -> str:
+    """The collision and intrusion comparison of two cells, each with its verdict."""
+    apart = _apart(ours, theirs, "success_rate") or _apart(ours, theirs, "collision_rate")
+    a, b = _mean_interval(ours, "intrusion_ratio"), _mean_interval(theirs, "intrusion_ratio")
+    intrusion_apart = a[2] < b[1] or b[2] < a[1]
+    return (
+        f"collision {_rate(ours, 'collision_rate')} vs {_rate(theirs, 'collision_rate')}: "
+        + ("beyond the intervals" if apart else "within the intervals")
+        + f"; intrusion {_intrusion(ours)} vs {_intrusion(theirs)}: "
+        + ("beyond the intervals." if intrusion_apart else "within the intervals.")
+    )
+
+
 def findings() -> list[str]:
     """Comparisons computed from the stored cells (only those both of whose cells exist)."""
     lines = []
@@ -324,20 +337,10 @@ def findings() -> list[str]:
             if other is None:
                 continue
             gain = other["metrics"]["success_rate"] - base["metrics"]["success_rate"]
-            apart = _apart(other, base, "success_rate") or _apart(other, base, "collision_rate")
-            ours, theirs = (
-                _mean_interval(other, "intrusion_ratio"),
-                _mean_interval(base, "intrusion_ratio"),
-            )
-            intrusion_apart = ours[2] < theirs[1] or theirs[2] < ours[1]
             lines.append(
                 f"- {planner}, 20 humans, {forecaster} vs none: success "
                 f"{_rate(other, 'success_rate')} vs {_rate(base, 'success_rate')} "
-                f"({gain:+.3f}), collision {_rate(other, 'collision_rate')} vs "
-                f"{_rate(base, 'collision_rate')}: "
-                + ("beyond the intervals" if apart else "within the intervals")
-                + f"; intrusion {_intrusion(other)} vs {_intrusion(base)}: "
-                + ("beyond the intervals." if intrusion_apart else "within the intervals.")
+                f"({gain:+.3f}), " + _versus(other, base)
             )
     return lines
 
@@ -408,20 +411,10 @@ def agent_forecaster_findings(cells: Sequence[Cell]) -> list[str]:
         for forecaster, (cell, data) in sorted(agents.items()):
             if forecaster == "none":
                 continue
-            apart = _apart(data, base, "success_rate") or _apart(data, base, "collision_rate")
-            ours, theirs = (
-                _mean_interval(data, "intrusion_ratio"),
-                _mean_interval(base, "intrusion_ratio"),
-            )
-            intrusion_apart = ours[2] < theirs[1] or theirs[2] < ours[1]
             lines.append(
                 f"- Trained agents, {cell.column}, same recipe, {forecaster} ({cell.policy}) vs "
                 f"none ({base_cell.policy}): success {_rate(data, 'success_rate')} vs "
-                f"{_rate(base, 'success_rate')}, collision {_rate(data, 'collision_rate')} vs "
-                f"{_rate(base, 'collision_rate')}: "
-                + ("beyond the intervals" if apart else "within the intervals")
-                + f"; intrusion {_intrusion(data)} vs {_intrusion(base)}: "
-                + ("beyond the intervals." if intrusion_apart else "within the intervals.")
+                f"{_rate(base, 'success_rate')}, " + _versus(data, base)
             )
     return lines
 
