@@ -88,13 +88,15 @@ class ActionConfig:
     ``residual`` is holonomic too, but the action is a correction added to what the planner
     ``base_planner`` would do: ``base + residual_scale * action``, then clipped to the unit disc
     (residual policy learning). The env runs the planner on every observation and shows its action
-    as the observation key ``base_action``.
+    as the observation key ``base_action``. ``base_planner_options`` override fields of that
+    planner's config (e.g. ``{"intrusion_weight": 20.0}`` for ``mpc``).
     """
 
     type: str = "holonomic"  # a name in crowdnav_geo.envs.action.ACTION_TYPES
     num_speeds: int = 5  # discrete only: speeds (exponentially spaced up to preferred speed)
     num_headings: int = 16  # discrete only: headings evenly spaced over the circle
     base_planner: str = "mpc"  # residual only: a name in crowdnav_geo.policies.planners.PLANNERS
+    base_planner_options: dict[str, Any] = field(default_factory=dict)  # its config overrides
     residual_scale: float = 0.5  # residual only: action units per unit of correction
 
     def __post_init__(self) -> None:

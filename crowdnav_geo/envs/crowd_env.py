@@ -247,7 +247,8 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
 
         if not isinstance(self.observation_space, spaces.Dict):
             raise ConfigError("action.type 'residual' needs a Dict observation (e.g. 'crowd')")
-        planner = make_planner(self.config.action.base_planner)
+        action = self.config.action
+        planner = make_planner(action.base_planner, **action.base_planner_options)
         base = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.observation_space = spaces.Dict({**self.observation_space.spaces, "base_action": base})
         return planner

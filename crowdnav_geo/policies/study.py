@@ -45,7 +45,7 @@ COLUMNS = {
     "Replay zara1": "CrowdGeo-Replay-v0",
 }
 FORECASTERS = ("none", "constant_velocity", "gnn", "oracle")
-FORECAST_PLANNERS = ("predictive", "mpc")
+FORECAST_PLANNERS = ("predictive", "mpc", "mpc_intrusion")
 REACTIVE_PLANNERS = ("orca", "social_force", "goal")
 
 #: The anchors' published test results (500 episodes each), with their sources.
@@ -328,6 +328,12 @@ def findings() -> list[str]:
             f"({predictive['episodes']}); collision {_rate(mpc, 'collision_rate')} vs "
             f"{_rate(predictive, 'collision_rate')}: the difference is {verdict}."
         )
+    aware = load_cell(Cell(column, "mpc_intrusion", "gnn"))
+    if mpc and aware:
+        lines.append(
+            f"- mpc_intrusion vs mpc, gnn, 20 humans: success {_rate(aware, 'success_rate')} vs "
+            f"{_rate(mpc, 'success_rate')}, " + _versus(aware, mpc)
+        )
     for planner in FORECAST_PLANNERS:
         base = load_cell(Cell(column, planner, "none"))
         if base is None:
@@ -443,7 +449,10 @@ def write_report(cells: Sequence[Cell]) -> Path:
         "is up to 0.4 s old when read: the MPC re-anchors it to each human's current position and "
         "blends it with the current velocity, whose weight falls linearly from 1 now to 0 at "
         "3.2 s (``velocity_blend``, chosen on validation seeds 30000-30199); the predictive "
-        "planner does neither. Cells with fewer than 200 episodes are partial runs.",
+        "planner does neither. ``mpc_intrusion`` is the MPC with one more cost term: it keeps "
+        "off where the forecast puts a human within the next 1.25 s (weight and margin chosen on "
+        "the same validation seeds, `mpc_intrusion.md`). Cells with fewer than 200 episodes are "
+        "partial runs.",
         "",
         "Trained agents (rows named after their folder under ``agents/``) are SB3 PPO policies. "
         "A *residual* agent acts through ``config.action.type = 'residual'``: its action is a "

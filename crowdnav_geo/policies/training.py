@@ -369,10 +369,31 @@ def base_planner_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any
     action = make_env_config(preset, config).action
     if action.type != "residual":
         return None
-    planner_config: Any = getattr(make_planner(action.base_planner), "config", None)
+    planner = make_planner(action.base_planner, **action.base_planner_options)
+    planner_config: Any = getattr(planner, "config", None)
     is_instance = dataclasses.is_dataclass(planner_config) and not isinstance(planner_config, type)
     fields: dict[str, Any] = dataclasses.asdict(planner_config) if is_instance else {}
     return {"name": action.base_planner, **fields}
+
+
+def same_base_planner(trained: Mapping[str, Any], current: Mapping[str, Any]) -> bool:
+    """Whether a card's base planner config matches this version's (:func:`base_planner_config`).
+
+    A field missing from the card was added after the agent was trained; it matches when this
+    version leaves it at its default (a new term that is off by default changes nothing).
+    """
+    from crowdnav_geo.policies.planners import make_planner
+
+    if trained.get("name") != current.get("name"):
+        return False
+    defaults: Any = getattr(make_planner(str(current["name"])), "config", None)
+    for key, value in current.items():
+        if key in trained:
+            if trained[key] != value:
+                return False
+        elif defaults is None or getattr(defaults, key, object()) != value:
+            return False
+    return set(trained) <= set(current)
 
 
 def _space_summary(space: Any) -> dict[str, list[int]]:
@@ -463,7 +484,10 @@ def agent_policy(
             f"{folder}: trained with the {trained!r} forecaster, asked to run with {wanted!r}"
         )
     trained_base = card.get("base_planner_config")
-    if trained_base is not None and trained_base != base_planner_config(env_id, config):
+    current_base = base_planner_config(env_id, config)
+    if trained_base is not None and (
+        current_base is None or not same_base_planner(trained_base, current_base)
+    ):
         warnings.warn(
             f"{folder}: its base planner's config differs from this version's "
             f"({trained_base}); the agent was trained on the one in its card",

@@ -17,7 +17,7 @@ from crowdnav_geo.policies import available_planners, make_planner
 from crowdnav_geo.policies.evaluation import evaluate_policy
 from tests.policies.test_planner import observation_with_human_ahead
 
-PLANNER_NAMES = ("goal", "mpc", "orca", "predictive", "social_force")
+PLANNER_NAMES = ("goal", "mpc", "mpc_intrusion", "orca", "predictive", "social_force")
 
 
 def test_registry_lists_every_planner_and_rejects_unknown_names():
@@ -50,6 +50,31 @@ def test_mpc_uses_the_forecast_spread():
     planner.reset()
     costs_wide = planner.costs(wide, planner.sequences(wide))
     assert costs_wide.min() > costs_tight.min()
+
+
+def test_mpc_intrusion_term_marks_where_a_human_will_soon_be():
+    """Standing where a human walks within the next 1.25 s costs; where it has been does not."""
+    planner = make_planner("mpc", intrusion_weight=10.0)
+    times = planner._future_times  # [T + L] s
+    checks = planner._times.shape[0]
+    future = np.stack([np.ones_like(times), -1.0 + times], axis=-1)[None]  # x = 1, up at 1 m/s
+    ahead_of_it = np.broadcast_to([1.0, 0.5], (1, checks, 2)).astype(np.float32)
+    behind_it = np.broadcast_to([1.0, -1.5], (1, checks, 2)).astype(np.float32)
+    contact = np.full((1, 1, 1, 1), 0.6, np.float32)
+    depth = planner._intrusion(ahead_of_it, future, contact)[0]  # [T]
+    # the discs overlap while the human's y is in (-0.1, 1.1), i.e. for t in (0.9, 2.1) s; the
+    # term looks 0.2-1.2 s ahead of each check
+    assert (depth[planner._times < 1.85] > 0.0).all()
+    assert (depth[planner._times > 1.95] == 0.0).all()  # it has passed
+    assert (planner._intrusion(behind_it, future, contact) == 0.0).all()
+    # the term only adds cost, and is off by default
+    observation = observation_with_human_ahead([0.0, 0.0])
+    sequences = planner.sequences(observation)
+    plain = make_planner("mpc")
+    assert plain._ahead == 0 and planner._ahead == round(1.25 / planner._step)
+    assert (planner.costs(observation, sequences) >= plain.costs(observation, sequences)).all()
+    with pytest.raises(ValueError, match="intrusion"):
+        make_planner("mpc", intrusion_weight=-1.0)
 
 
 def test_mpc_is_deterministic_after_reset():

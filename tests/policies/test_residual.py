@@ -53,6 +53,20 @@ def test_residual_moves_the_robot_off_the_base_action():
     assert nudged[-1][0] > base[-1][0] + 0.2  # +0.5 of the preferred speed along x, 1 s
 
 
+def test_residual_base_planner_takes_config_overrides():
+    action = {"type": "residual", "base_planner": "mpc"}
+    options = {"intrusion_weight": 5.0, "num_samples": 4}
+    config = {"action": {**action, "base_planner_options": options}, "forecast": {"name": "none"}}
+    env = gym.make("CrowdGeo-CrowdNav-v0", config=config)
+    planner = env.unwrapped._base_planner  # type: ignore[attr-defined]
+    assert planner.config.intrusion_weight == 5.0 and planner.config.num_samples == 4
+    env.reset(seed=0)
+    env.step(np.zeros(2))
+    bad = {"action": {**action, "base_planner_options": {"intrusion_wieght": 5.0}}}
+    with pytest.raises(ConfigError, match="intrusion_weight"):
+        gym.make("CrowdGeo-CrowdNav-v0", config=bad)
+
+
 def test_residual_bad_input_is_named():
     env = gym.make("CrowdGeo-CrowdNav-v0", config=RESIDUAL)
     env.reset(seed=0)
@@ -143,11 +157,21 @@ def test_residual_agent_cards_pin_their_base_planner(tmp_path):
     import json
     import shutil
 
-    from crowdnav_geo.policies.training import AGENTS_DIR, agent_policy, base_planner_config
+    from crowdnav_geo.policies.training import (
+        AGENTS_DIR,
+        agent_policy,
+        base_planner_config,
+        same_base_planner,
+    )
 
     shipped = AGENTS_DIR / "ppo_residual_mpc_crowdnav_gnn"
     card = json.loads((shipped / "card.json").read_text())
-    assert card["base_planner_config"] == base_planner_config(card["env_id"], card["config"])
+    current = base_planner_config(card["env_id"], card["config"])
+    assert current is not None and same_base_planner(card["base_planner_config"], current)
+    # a field added since (absent from the card) matches only at its default
+    assert same_base_planner({**current, "intrusion_weight": 0.0}, current)
+    assert not same_base_planner(card["base_planner_config"], {**current, "intrusion_weight": 20.0})
+    assert not same_base_planner({**current, "retired_field": 1}, current)
     copy = tmp_path / "agent"
     shutil.copytree(shipped, copy, ignore=shutil.ignore_patterns("tb", "checkpoints"))
     card["base_planner_config"]["velocity_blend"] = 0.0
