@@ -91,6 +91,21 @@ def median(values: list[float]) -> float:
     return float(statistics.median(values))
 
 
+def paired_ratios(ours: list[float], theirs: list[float]) -> list[float]:
+    """``ours[i] / theirs[i]`` per repetition.
+
+    Each repetition times both back to back, so drifts in the machine's speed (other load, CPU
+    frequency) cancel within a pair.
+    """
+    return [a / b for a, b in zip(ours, theirs, strict=True)]
+
+
+def paired_summary(ours: list[float], theirs: list[float], digits: int = 2) -> str:
+    """``median (min-max)`` of :func:`paired_ratios`, e.g. ``0.64x (0.55-0.71)``."""
+    ratios = paired_ratios(ours, theirs)
+    return f"{median(ratios):.{digits}f}x ({min(ratios):.{digits}f}-{max(ratios):.{digits}f})"
+
+
 def timed_steps(step: Callable[[], bool], reset: Callable[[], None]) -> Callable[[int], float]:
     """A case for :func:`alternate`: ``step()`` (returning True at an episode end) timed alone.
 

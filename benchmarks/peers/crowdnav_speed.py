@@ -30,6 +30,7 @@ from _peers import (
     load_line,
     markdown_table,
     median,
+    paired_summary,
     peer_root,
     timed_steps,
     write_results,
@@ -130,6 +131,7 @@ def main() -> None:
                 f"{min(rates[name]):,.0f}-{max(rates[name]):,.0f}",
                 f"{rate * dt:,.0f}",
                 f"{rate / peer:.2f}x",
+                paired_summary(rates[name], rates["CrowdNav CrowdSim"]),
                 f"{rate * dt / (peer * peer_dt):.2f}x",
                 load.split("load average:")[-1].strip(),
             ]
@@ -141,7 +143,9 @@ def main() -> None:
     preamble = (
         f"`{command_line(SCRIPT)}`; {args.repeats} alternating repetitions of {args.steps} "
         "steps per case (medians; the range over repetitions beside), random holonomic actions, "
-        "`step()` timed alone. Ratios are against CrowdNav at the same crowd size. "
+        "`step()` timed alone. Ratios are against CrowdNav at the same crowd size: the ratio "
+        "of the medians, and the median and range of the ratios within each repetition (the two "
+        "are timed back to back, so drifts in the machine's speed cancel within a pair). "
         "Differences: CrowdNav steps 0.25 s with kinematic ORCA agents (Python-RVO2, one RVO "
         "simulator per human per step), no contact physics, and returns a list of agent states; "
         "CrowdGeo-v0 steps 0.4 s with social-force humans on pymunk (0.1 s sub-steps, contacts "
@@ -168,6 +172,7 @@ HEADER = [
     "range",
     "sim s / s",
     "ratio per step",
+    "per step, per-repetition ratios: median (range)",
     "ratio per sim s",
     "load (1, 5, 15 min)",
 ]

@@ -34,6 +34,7 @@ from _peers import (
     load_line,
     markdown_table,
     median,
+    paired_summary,
     peer_root,
     timed_steps,
     write_results,
@@ -158,6 +159,7 @@ HEADER = [
     "range",
     "sim s / s",
     "vs CrowdNav++ same predictor, per step",
+    "per step, per-repetition ratios: median (range)",
     "per sim s",
 ]
 
@@ -201,6 +203,7 @@ def main() -> None:
                 f"{min(rates[name]):,.0f}-{max(rates[name]):,.0f}",
                 f"{rate * dt:,.0f}",
                 f"{rate / peer_rate:.1f}x",
+                paired_summary(rates[name], rates[peer], digits=1),
                 f"{rate * dt / (peer_rate * peer_dt):.1f}x",
             ]
         )
@@ -209,9 +212,11 @@ def main() -> None:
     print(load)
     preamble = (
         f"`{command_line(SCRIPT)}`: 20 humans, one env, {args.repeats} alternating repetitions "
-        f"of {args.steps} steps (medians; range beside), random holonomic actions, `step()` "
-        "timed alone, 1 torch thread. Differences: CrowdNav++ steps 0.25 s with kinematic ORCA "
-        "agents (a new RVO simulator per human per step), no contact physics, and predicts 5 "
+        f"of {args.steps} steps (medians; range beside; per-repetition ratios are timed back to "
+        "back, so drifts in the machine's speed cancel within a pair), random holonomic "
+        "actions, `step()` timed alone, 1 torch thread. Differences: CrowdNav++ steps 0.25 s "
+        "with kinematic ORCA agents (a new RVO simulator per human per step), no contact "
+        "physics, and predicts 5 "
         "steps of 0.25 s (GST: every step, through its vector-env wrapper, which also sorts and "
         "rewards on the predictions); CrowdGeo-v0 steps 0.4 s on pymunk with social-force "
         "humans and forecasts 12 frames of 0.4 s (4.8 s) every step; CrowdGeo-CrowdNavPP-v0 is "

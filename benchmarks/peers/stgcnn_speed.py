@@ -29,6 +29,7 @@ from _peers import (
     add_to_path,
     load_line,
     markdown_table,
+    paired_ratios,
     peer_root,
     write_results,
 )
@@ -54,15 +55,6 @@ def one_call_us(fn: Callable[[], Any], calls: int) -> float:
     for _ in range(calls):
         fn()
     return 1e6 * (time.perf_counter() - start) / calls
-
-
-def paired_ratios(ours: list[float], theirs: list[float]) -> list[float]:
-    """``ours[i] / theirs[i]`` per repetition.
-
-    Each repetition times both back to back, so drifts in the machine's speed (other load, CPU
-    frequency) cancel within a pair.
-    """
-    return [a / b for a, b in zip(ours, theirs, strict=True)]
 
 
 def build_parser() -> Any:
