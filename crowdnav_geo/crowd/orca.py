@@ -196,11 +196,22 @@ class OrcaBehavior(GoalSeekingBehavior):
         # CrowdNav's preferred velocity: towards the goal, no faster than reaching it in 1 s
         speeds = np.minimum(self._speeds(positions), distance)
         preferred = to_target * (speeds / np.maximum(distance, 1e-9))
-        for i in range(self.num_humans):
-            p, v, u = positions[i], velocities[i], preferred[i]
-            sim.set_agent_position(i, (p.real, p.imag))
-            sim.set_agent_velocity(i, (v.real, v.imag))
-            sim.set_agent_pref_velocity(i, (u.real, u.imag))
+        # one loop over plain floats (tolist): per-element numpy access costs more than RVO2
+        set_position, set_velocity = sim.set_agent_position, sim.set_agent_velocity
+        set_preferred = sim.set_agent_pref_velocity
+        rows = zip(
+            positions.real.tolist(),
+            positions.imag.tolist(),
+            velocities.real.tolist(),
+            velocities.imag.tolist(),
+            preferred.real.tolist(),
+            preferred.imag.tolist(),
+            strict=True,
+        )
+        for i, (px, py, vx, vy, ux, uy) in enumerate(rows):
+            set_position(i, (px, py))
+            set_velocity(i, (vx, vy))
+            set_preferred(i, (ux, uy))
         if self.config.robot_visible:
             for j in range(r):
                 # a robot keeps its current velocity as far as the pedestrians can tell
@@ -210,11 +221,9 @@ class OrcaBehavior(GoalSeekingBehavior):
                 sim.set_agent_pref_velocity(agent, (v.real, v.imag))
                 sim.set_agent_max_speed(agent, abs(v))
         sim.do_step()
-        out = np.empty(self.num_humans, dtype=np.complex128)
-        for i in range(self.num_humans):
-            w = sim.get_agent_velocity(i)
-            out[i] = complex(w.x, w.y)
-        return out
+        velocity_of = sim.get_agent_velocity
+        chosen = [velocity_of(i) for i in range(self.num_humans)]
+        return np.array([complex(w.x, w.y) for w in chosen], dtype=np.complex128).reshape(-1)
 
     def __getstate__(self) -> dict[str, Any]:
         """Pickle/deepcopy without the RVO2 simulator (C state) and the module; both are rebuilt."""
