@@ -452,7 +452,8 @@ TABLE_COLUMNS = (
 TABLE_LEGEND = (
     "Success/Collision/Timeout: share of episodes; Nav. time, Path: means over successful "
     "episodes; Disc. freq.: share of steps with a human closer than the discomfort distance; "
-    "Intrusion: share of steps inside a forecast human disc; Min sep.: mean of each episode's "
+    "Intrusion: share of steps at which the robot stands where a human actually is within the "
+    "next 1.25 s (CrowdNav++'s test metric); Min sep.: mean of each episode's "
     "closest clearance; ADE/FDE: mean forecast error over Scored (forecast, pedestrian) pairs."
 )
 
