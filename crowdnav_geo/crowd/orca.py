@@ -221,9 +221,8 @@ class OrcaBehavior(GoalSeekingBehavior):
                 sim.set_agent_pref_velocity(agent, (v.real, v.imag))
                 sim.set_agent_max_speed(agent, abs(v))
         sim.do_step()
-        velocity_of = sim.get_agent_velocity
-        chosen = [velocity_of(i) for i in range(self.num_humans)]
-        return np.array([complex(w.x, w.y) for w in chosen], dtype=np.complex128).reshape(-1)
+        chosen = map(sim.get_agent_velocity, range(self.num_humans))
+        return np.array([complex(w.x, w.y) for w in chosen], dtype=np.complex128)
 
     def __getstate__(self) -> dict[str, Any]:
         """Pickle/deepcopy without the RVO2 simulator (C state) and the module; both are rebuilt."""
