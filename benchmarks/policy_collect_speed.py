@@ -1,12 +1,17 @@
 """PPO rollout collection with the GNN forecaster at 20 humans: batched forecasts vs SB3's own.
 
-Both sides collect PPO rollouts (``collect_rollouts`` only, no gradient updates; the attention
+Every row collects PPO rollouts (``collect_rollouts`` only, no gradient updates; the attention
 extractor that ``crowdgeo policy train`` uses; CPU, 1 torch thread) from ``--n-envs`` copies of
 ``--env`` (default ``CrowdGeo-CrowdNavPP-v0``: 20 ORCA humans, 0.25 s steps, GNN forecasts every
-0.4 s): once through SB3's ``DummyVecEnv`` (one forecaster forward pass per sub-env) and once
-through ``BatchedForecastDummyVecEnv`` (one per step for all sub-envs), in the same process, one
-after the other, on the same seeds. Reported: env steps per second summed over the sub-envs, and
-the ratio.
+0.4 s), one row after the other in one run, on the same seeds:
+
+- SB3's ``DummyVecEnv`` (one forecaster forward pass per sub-env) and our
+  ``BatchedForecastDummyVecEnv`` (one per step for all sub-envs), both in this process;
+- with ``--workers W`` > 1 also SB3's ``SubprocVecEnv`` (one process per sub-env) and our
+  ``BatchedForecastSubprocVecEnv`` (``W`` processes, one batched pass per share).
+
+Reported: env steps per second summed over the sub-envs, and each row's ratio to
+``DummyVecEnv``. Worker processes only pay off on idle cores: run nothing else beside it.
 
 Run: ``python benchmarks/policy_collect_speed.py`` (a minute or two). Prints a markdown table and
 writes ``policy_collect_speed.json`` into ``--out`` (``--out docs/results`` to refresh the docs).
@@ -15,6 +20,7 @@ writes ``policy_collect_speed.json`` into ``--out`` (``--out docs/results`` to r
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import time
 from typing import Any
@@ -23,9 +29,10 @@ import gymnasium as gym
 import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CallbackList
-from stable_baselines3.common.vec_env import DummyVecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 import crowdnav_geo
+from crowdnav_geo.envs.sb3_subproc_vec_env import BatchedForecastSubprocVecEnv
 from crowdnav_geo.envs.sb3_vec_env import BatchedForecastDummyVecEnv
 from crowdnav_geo.io import atomic_write_json
 from crowdnav_geo.policies.extractors import CrowdAttentionExtractor
@@ -62,7 +69,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--n-envs", type=int, default=8, help="sub-envs of both vector envs")
     parser.add_argument("--n-steps", type=int, default=128, help="rollout length per sub-env")
     parser.add_argument("--rollouts", type=int, default=4, help="timed rollouts per side")
+    parser.add_argument(
+        "--workers", type=int, default=2, help="processes of the worker rows (1: skip them)"
+    )
     return parser
+
+
+def make_env(env_id: str, config: dict[str, Any]) -> Any:
+    """One sub-env (a module-level factory, so SB3's SubprocVecEnv can send it to a process)."""
+    import crowdnav_geo  # noqa: F401  (registers the ids in a fresh process)
+
+    return gym.make(env_id, config=config)
 
 
 def main() -> None:
@@ -71,20 +88,35 @@ def main() -> None:
     torch.set_num_threads(1)
     config = {"forecast": {"name": args.forecaster}}
     n = args.n_envs
-    plain = DummyVecEnv([lambda: gym.make(args.env, config=config) for _ in range(n)])
-    plain.seed(0)
-    batched = BatchedForecastDummyVecEnv(n, env_id=args.env, config=config)
-    batched.seed(0)
-    rows = [
-        ("SB3 DummyVecEnv", collect_rate(plain, args.rollouts, args.n_steps)),
-        ("BatchedForecastDummyVecEnv", collect_rate(batched, args.rollouts, args.n_steps)),
+    factories = [functools.partial(make_env, args.env, config) for _ in range(n)]
+    makers: list[tuple[str, Any]] = [
+        ("SB3 DummyVecEnv", lambda: DummyVecEnv(factories)),
+        (
+            "BatchedForecastDummyVecEnv",
+            lambda: BatchedForecastDummyVecEnv(n, env_id=args.env, config=config),
+        ),
     ]
-    ratio = rows[1][1] / rows[0][1]
-    print(f"| PPO collection, {n} x {args.env} ({args.forecaster}) | env steps/s |")
-    print("|---|---|")
+    if args.workers > 1:
+        makers += [
+            (f"SB3 SubprocVecEnv ({n} processes)", lambda: SubprocVecEnv(factories, "spawn")),
+            (
+                f"BatchedForecastSubprocVecEnv ({args.workers} processes)",
+                lambda: BatchedForecastSubprocVecEnv(
+                    n, args.workers, env_id=args.env, config=config
+                ),
+            ),
+        ]
+    rows = []
+    for name, maker in makers:
+        venv = maker()
+        venv.seed(0)
+        rows.append((name, collect_rate(venv, args.rollouts, args.n_steps)))
+    base = rows[0][1]
+    title = f"PPO collection, {n} x {args.env} ({args.forecaster})"
+    print(f"| {title} | env steps/s | vs DummyVecEnv |")
+    print("|---|---|---|")
     for name, rate in rows:
-        print(f"| {name} | {rate:,.0f} |")
-    print(f"| ratio (batched / DummyVecEnv) | {ratio:.2f} |")
+        print(f"| {name} | {rate:,.0f} | {rate / base:.2f}x |")
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     atomic_write_json(
         out,
@@ -99,8 +131,12 @@ def main() -> None:
             "cpu_count": os.cpu_count(),
             "load_average_1min": load,
             "crowdnav_geo": crowdnav_geo.__version__,
-            "results": [{"vec_env": name, "steps_per_s": rate} for name, rate in rows],
-            "ratio": ratio,
+            "workers": args.workers,
+            "results": [
+                {"vec_env": name, "steps_per_s": rate, "ratio_to_dummy": rate / base}
+                for name, rate in rows
+            ],
+            "ratio": rows[1][1] / base,
         },
     )
     print(f"wrote {out}")

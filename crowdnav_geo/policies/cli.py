@@ -32,6 +32,12 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     train.add_argument("--forecaster", default=None, help="forecaster name (default: the env's)")
     train.add_argument("--n-envs", type=int, default=8, help="sub-envs, forecasts batched")
     train.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="processes to spread the sub-envs over (same rollouts; pays off with idle cores)",
+    )
+    train.add_argument(
         "--extractor", choices=("attention", "flatten"), default="attention", help="features"
     )
     train.add_argument("--name", default=None, help="agent name (default: <algo>_<env>_<seed>)")
@@ -135,6 +141,7 @@ def run_train(args: argparse.Namespace) -> int:
         seed=args.seed,
         forecaster=args.forecaster,
         n_envs=args.n_envs,
+        workers=args.workers,
         extractor=None if args.extractor == "flatten" else args.extractor,
         eval_episodes=args.eval_episodes,
         checkpoint_every=args.checkpoint_every,

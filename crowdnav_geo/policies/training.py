@@ -58,10 +58,15 @@ def _algorithm_class(algo: str) -> Any:
     return getattr(stable_baselines3, lookup("algorithm", algo, ALGORITHMS))
 
 
-def _make_env(env_id: str, config: Mapping[str, Any], n_envs: int, algo: str) -> Any:
+def _make_env(env_id: str, config: Mapping[str, Any], n_envs: int, workers: int) -> Any:
+    """The training VecEnv: in this process (``workers`` 1) or split over worker processes."""
+    if workers > 1:
+        from crowdnav_geo.envs.sb3_subproc_vec_env import BatchedForecastSubprocVecEnv
+
+        return BatchedForecastSubprocVecEnv(n_envs, workers, env_id=env_id, config=config)
     from crowdnav_geo.envs.sb3_vec_env import BatchedForecastDummyVecEnv
 
-    return BatchedForecastDummyVecEnv(max(1, n_envs), env_id=env_id, config=config)
+    return BatchedForecastDummyVecEnv(n_envs, env_id=env_id, config=config)
 
 
 def _policy_kwargs(extractor: str | None) -> dict[str, Any]:
@@ -146,6 +151,7 @@ def train_agent(
     seed: int = 0,
     forecaster: str | None = None,
     n_envs: int = 8,
+    workers: int = 1,
     extractor: str | None = "attention",
     eval_episodes: int = 500,
     eval_seed: int | None = None,
@@ -159,7 +165,9 @@ def train_agent(
     """Train an SB3 agent on ``env_id``; write ``out_dir/model.zip`` and ``out_dir/card.json``.
 
     Sub-envs run in one :class:`~crowdnav_geo.envs.sb3_vec_env.BatchedForecastDummyVecEnv`, so the
-    forecaster makes one batched forward pass per step. Every ``checkpoint_every`` env steps the
+    forecaster makes one batched forward pass per step (with ``workers > 1``: a
+    :class:`~crowdnav_geo.envs.sb3_subproc_vec_env.BatchedForecastSubprocVecEnv`, one such pass per
+    worker's share; the same rollouts). Every ``checkpoint_every`` env steps the
     model is saved atomically to ``out_dir/checkpoints/step_<N>.zip``; a later call with the same
     ``out_dir`` resumes from the newest one (PPO exactly; SAC without its replay buffer).
 
@@ -172,6 +180,7 @@ def train_agent(
         seed: Seed of the algorithm and the sub-envs.
         forecaster: Sets ``config["forecast"]["name"]`` (None: the config's or the id's).
         n_envs: Sub-envs.
+        workers: Processes the sub-envs are spread over (1: all in this process).
         extractor: None (SB3's flatten-everything) or ``"attention"``
             (:class:`~crowdnav_geo.policies.extractors.CrowdAttentionExtractor`).
         eval_episodes: Test episodes of the deterministic policy for the card (0: none).
@@ -190,7 +199,8 @@ def train_agent(
         The card.
 
     Raises:
-        ConfigError: An unknown algorithm, env id or config key; ``total_timesteps < 1``.
+        ConfigError: An unknown algorithm, env id or config key; ``total_timesteps < 1``;
+            ``n_envs < 1`` or ``workers`` outside ``[1, n_envs]``.
     """
     import torch
 
@@ -201,6 +211,10 @@ def train_agent(
     cls = _algorithm_class(algo)
     if total_timesteps < 1:
         raise ConfigError(f"total_timesteps must be >= 1, got {total_timesteps}")
+    if n_envs < 1:
+        raise ConfigError(f"n_envs must be >= 1, got {n_envs}")
+    if not 1 <= workers <= n_envs:
+        raise ConfigError(f"workers must be in [1, n_envs = {n_envs}], got {workers}")
     config_dict: dict[str, Any] = json.loads(json.dumps(dict(config or {})))
     config = config_dict
     if forecaster is not None:
@@ -208,7 +222,7 @@ def train_agent(
     gym.spec(env_id)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    env = _make_env(env_id, config, n_envs, algo)
+    env = _make_env(env_id, config, n_envs, workers)
     env.seed(seed)
     kwargs = dict(algo_kwargs or {})
     policy_kwargs = {**_policy_kwargs(extractor), **dict(kwargs.pop("policy_kwargs", {}) or {})}
@@ -252,6 +266,7 @@ def train_agent(
         "policy": "MultiInputPolicy",
         "seed": seed,
         "n_envs": n_envs,
+        "workers": workers,
         "extractor": extractor,
         "total_timesteps": total_timesteps,
         "timesteps_done": int(model.num_timesteps),

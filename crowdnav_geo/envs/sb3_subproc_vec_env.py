@@ -1,0 +1,274 @@
+"""A Stable-Baselines3 ``VecEnv`` of batched-forecast shares, one worker process per share.
+
+:class:`BatchedForecastSubprocVecEnv` splits ``num_envs`` sub-envs into ``num_workers`` shares.
+Each worker process holds a :class:`~crowdnav_geo.envs.sb3_vec_env.BatchedForecastDummyVecEnv` of
+its share, with its own forecaster (one forward pass per step for the share), so the worlds and
+forecasts of different shares run on different cores while the policy runs in the main process.
+Sub-env ``i`` gets seed ``seed + i`` and options ``options[i]`` exactly as in one
+``BatchedForecastDummyVecEnv``, so both give the same rollouts.
+
+Example:
+    >>> from stable_baselines3 import PPO
+    >>> venv = BatchedForecastSubprocVecEnv(8, num_workers=2)  # doctest: +SKIP
+    >>> PPO("MultiInputPolicy", venv).learn(10_000)  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import pickle
+from collections.abc import Iterable, Mapping
+from multiprocessing.connection import Connection
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import (
+    VecEnv,
+    VecEnvIndices,
+    VecEnvObs,
+    VecEnvStepReturn,
+)
+
+from crowdnav_geo.envs.config import EnvConfig, env_overrides
+
+
+def _serve(connection: Connection, num_envs: int, env_id: str, config: dict[str, Any]) -> None:
+    """Worker loop: build the share, then answer ``(command, payload)`` until ``close``.
+
+    An exception in a command is sent back to the parent (which raises it) and the worker keeps
+    serving, as an in-process vector env would stay usable after a failed call.
+    """
+    import torch
+
+    from crowdnav_geo.envs.sb3_vec_env import BatchedForecastDummyVecEnv
+
+    torch.set_num_threads(1)
+    try:
+        venv = BatchedForecastDummyVecEnv(num_envs, env_id=env_id, config=config)
+    except Exception as error:
+        connection.send(("error", _portable(error)))
+        connection.close()
+        return
+    connection.send(("ok", (venv.observation_space, venv.action_space)))
+    try:
+        while True:
+            command, payload = connection.recv()
+            if command == "close":
+                connection.send(("ok", None))
+                break
+            try:
+                answer = ("ok", _answer(venv, command, payload))
+            except Exception as error:
+                answer = ("error", _portable(error))
+            connection.send(answer)
+    except (EOFError, KeyboardInterrupt):  # the parent went away
+        pass
+    finally:
+        venv.close()
+        connection.close()
+
+
+def _portable(error: Exception) -> Exception:
+    """``error`` itself if it pickles, else a RuntimeError with its type and message."""
+    try:
+        pickle.loads(pickle.dumps(error))
+    except Exception:
+        return RuntimeError(f"{type(error).__name__}: {error}")
+    return error
+
+
+def _answer(venv: Any, command: str, payload: Any) -> Any:
+    """Run one command on the worker's share and return what the parent needs back."""
+    if command == "step":
+        observations, rewards, dones, infos = venv.step(payload)
+        return observations, rewards, dones, infos, list(venv.reset_infos)
+    if command == "reset":
+        seeds, options = payload
+        venv._seeds = seeds
+        venv._options = options
+        return venv.reset(), list(venv.reset_infos)
+    if command == "get_attr":
+        name, indices = payload
+        return venv.get_attr(name, indices)
+    if command == "set_attr":
+        name, value, indices = payload
+        venv.set_attr(name, value, indices)
+        return [None] * len(indices)
+    if command == "env_method":
+        name, args, kwargs, indices = payload
+        return venv.env_method(name, *args, indices=indices, **kwargs)
+    if command == "env_is_wrapped":
+        wrapper_class, indices = payload
+        return venv.env_is_wrapped(wrapper_class, indices)
+    raise ValueError(f"unknown command {command!r}")
+
+
+class BatchedForecastSubprocVecEnv(VecEnv):
+    """``num_envs`` copies of ``env_id`` in ``num_workers`` processes, forecasts batched per share.
+
+    Args:
+        num_envs: Total sub-envs.
+        num_workers: Worker processes; worker ``w`` holds a contiguous share of the sub-envs (the
+            first ones get one more when ``num_envs`` does not divide).
+        env_id: A registered CrowdGeo id.
+        config: EnvConfig overrides for every sub-env.
+        start_method: multiprocessing start method (``"spawn"`` is safe with torch).
+
+    Raises:
+        ValueError: ``num_workers`` outside ``[1, num_envs]``.
+        Exception: What building a share raised in a worker (a bad config's ``ConfigError``).
+    """
+
+    def __init__(
+        self,
+        num_envs: int,
+        num_workers: int = 2,
+        env_id: str = "CrowdGeo-v0",
+        config: Mapping[str, Any] | EnvConfig | None = None,
+        start_method: str = "spawn",
+    ) -> None:
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        if not 1 <= num_workers <= num_envs:
+            raise ValueError(
+                f"num_workers must be in [1, num_envs = {num_envs}], got {num_workers}"
+            )
+        gym.spec(env_id)  # an unknown id fails here, with Gymnasium's message
+        base, extra = divmod(num_envs, num_workers)
+        self.sizes = [base + (1 if w < extra else 0) for w in range(num_workers)]
+        self._starts = np.cumsum([0, *self.sizes]).tolist()
+        context: Any = mp.get_context(start_method)
+        overrides = env_overrides(config)
+        self._connections: list[Connection] = []
+        self._processes: list[Any] = []
+        self.closed = False
+        for size in self.sizes:
+            parent, child = context.Pipe()
+            process = context.Process(
+                target=_serve, args=(child, size, env_id, overrides), daemon=True
+            )
+            process.start()
+            child.close()
+            self._connections.append(parent)
+            self._processes.append(process)
+        try:
+            spaces = self._gather()
+        except Exception:
+            self.close()  # a bad config fails in every worker: raise the first one's error
+            raise
+        observation_space, action_space = spaces[0]
+        super().__init__(num_envs, observation_space, action_space)
+        self._actions: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ messaging
+    def _gather(self, workers: Iterable[int] | None = None) -> list[Any]:
+        indices = range(len(self._connections)) if workers is None else workers
+        results, failures = [], []
+        for w in indices:
+            try:
+                status, payload = self._connections[w].recv()
+            except EOFError as error:
+                raise RuntimeError(f"BatchedForecastSubprocVecEnv worker {w} died") from error
+            if status != "ok":
+                failures.append(payload)
+            results.append(payload)
+        if failures:  # every worker has answered, so the pipes stay in step
+            raise failures[0]
+        return results
+
+    def _split(self, indices: VecEnvIndices) -> dict[int, list[int]]:
+        """Global sub-env indices -> {worker: local indices}, in worker order."""
+        shares: dict[int, list[int]] = {}
+        for i in self._get_indices(indices):
+            if not 0 <= i < self.num_envs:
+                raise IndexError(f"sub-env index {i} outside [0, {self.num_envs})")
+            w = int(np.searchsorted(self._starts, i, side="right")) - 1
+            shares.setdefault(w, []).append(i - self._starts[w])
+        return shares
+
+    def _call(self, command: str, indices: VecEnvIndices, payload: Any) -> list[Any]:
+        """Send ``(command, payload + (local indices,))`` to the workers that hold ``indices``."""
+        shares = self._split(indices)
+        for w, local in shares.items():
+            self._connections[w].send((command, (*payload, local)))
+        return [value for answer in self._gather(shares) for value in answer]
+
+    def _share(self, values: list[Any], w: int) -> list[Any]:
+        return values[self._starts[w] : self._starts[w + 1]]
+
+    @staticmethod
+    def _concat(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+        return {key: np.concatenate([part[key] for part in parts]) for key in parts[0]}
+
+    # ------------------------------------------------------------------ VecEnv API
+    def reset(self) -> VecEnvObs:
+        """Reset every sub-env with the seeds and options set through ``seed``/``set_options``."""
+        for w, connection in enumerate(self._connections):
+            connection.send(("reset", (self._share(self._seeds, w), self._share(self._options, w))))
+        results = self._gather()
+        self.reset_infos = [info for _, infos in results for info in infos]
+        self._reset_seeds()
+        self._reset_options()
+        return self._concat([observations for observations, _ in results])
+
+    def step_async(self, actions: np.ndarray) -> None:
+        """Send each worker its share of ``actions`` ``[num_envs, ...]``."""
+        actions = np.asarray(actions)
+        for w, connection in enumerate(self._connections):
+            connection.send(("step", actions[self._starts[w] : self._starts[w + 1]]))
+        self._actions = actions
+
+    def step_wait(self) -> VecEnvStepReturn:
+        """Gather the shares' (observations, rewards, dones, infos) in sub-env order."""
+        results = self._gather()
+        self._actions = None
+        self.reset_infos = [info for result in results for info in result[4]]
+        return (
+            self._concat([result[0] for result in results]),
+            np.concatenate([result[1] for result in results]),
+            np.concatenate([result[2] for result in results]),
+            [info for result in results for info in result[3]],
+        )
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """An attribute of each sub-env in ``indices`` (as SB3's ``DummyVecEnv``)."""
+        return self._call("get_attr", indices, (attr_name,))
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        """Set an attribute on each sub-env in ``indices``."""
+        self._call("set_attr", indices, (attr_name, value))
+
+    def env_method(
+        self,
+        method_name: str,
+        *method_args: Any,
+        indices: VecEnvIndices = None,
+        **method_kwargs: Any,
+    ) -> list[Any]:
+        """Call a method of each sub-env in ``indices``; their return values, in order."""
+        return self._call("env_method", indices, (method_name, method_args, method_kwargs))
+
+    def env_is_wrapped(
+        self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None
+    ) -> list[bool]:
+        """Whether each sub-env in ``indices`` is wrapped with ``wrapper_class``."""
+        return self._call("env_is_wrapped", indices, (wrapper_class,))
+
+    def close(self) -> None:
+        """Stop the workers (safe to call twice)."""
+        if self.closed:
+            return
+        self.closed = True
+        for connection in self._connections:
+            try:
+                connection.send(("close", None))
+                connection.recv()
+            except (BrokenPipeError, EOFError, OSError):
+                pass
+        for process in self._processes:
+            process.join(timeout=5)
+            if process.is_alive():
+                process.terminate()
+        for connection in self._connections:
+            connection.close()

@@ -1,0 +1,107 @@
+"""The SB3 process-worker VecEnv gives what the in-process batched one gives; clean failures."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from crowdnav_geo.envs.sb3_subproc_vec_env import BatchedForecastSubprocVecEnv
+from crowdnav_geo.envs.sb3_vec_env import BatchedForecastDummyVecEnv
+from crowdnav_geo.errors import ConfigError
+
+CONFIG = {"num_humans": 4, "time_limit": 3.0, "forecast": {"name": "constant_velocity"}}
+
+
+def test_workers_give_the_same_rollouts_as_one_process():
+    local = BatchedForecastDummyVecEnv(3, config=CONFIG)
+    remote = BatchedForecastSubprocVecEnv(3, num_workers=2, config=CONFIG)
+    try:
+        assert remote.sizes == [2, 1]
+        local.seed(7)
+        remote.seed(7)
+        obs_a, obs_b = local.reset(), remote.reset()
+        rng = np.random.default_rng(0)
+        ended = 0
+        for _ in range(14):
+            for key in obs_a:
+                np.testing.assert_array_equal(obs_a[key], obs_b[key])
+            act = rng.uniform(-1, 1, (3, 2)).astype(np.float32)
+            obs_a, rew_a, done_a, info_a = local.step(act)
+            obs_b, rew_b, done_b, info_b = remote.step(act)
+            np.testing.assert_array_equal(rew_a, rew_b)
+            np.testing.assert_array_equal(done_a, done_b)
+            for i in np.flatnonzero(done_a):
+                ended += 1
+                for key in info_a[i]["terminal_observation"]:
+                    np.testing.assert_array_equal(
+                        info_a[i]["terminal_observation"][key],
+                        info_b[i]["terminal_observation"][key],
+                    )
+                assert info_a[i]["is_success"] == info_b[i]["is_success"]
+            assert [info["goal_distance"] for info in info_a] == [
+                info["goal_distance"] for info in info_b
+            ]
+        assert ended >= 3  # 3 s episodes: every sub-env reset at least once
+        assert remote.observation_space.contains({k: v[0] for k, v in obs_b.items()})
+    finally:
+        local.close()
+        remote.close()
+
+
+def test_attribute_calls_reach_the_right_sub_envs():
+    remote = BatchedForecastSubprocVecEnv(3, num_workers=2, config=CONFIG)
+    try:
+        assert remote.get_attr("spec", indices=[2])[0].id == "CrowdGeo-v0"
+        remote.set_attr("label", "x", indices=[0, 2])
+        assert remote.get_attr("label", indices=[0, 2]) == ["x", "x"]
+        assert remote.env_method("get_wrapper_attr", "label", indices=2) == ["x"]
+        assert remote.env_is_wrapped(BatchedForecastDummyVecEnv, indices=[1]) == [False]
+        with pytest.raises(AttributeError, match="no_such_attribute"):
+            remote.get_attr("no_such_attribute")
+        remote.seed(1)
+        remote.reset()  # the workers still serve after a failed call
+        with pytest.raises(IndexError, match="outside"):
+            remote.get_attr("spec", indices=[3])
+    finally:
+        remote.close()
+    remote.close()  # a second close does nothing
+
+
+def test_bad_arguments_and_configs_fail_with_clear_errors():
+    with pytest.raises(ValueError, match="num_workers"):
+        BatchedForecastSubprocVecEnv(2, num_workers=3)
+    with pytest.raises(ConfigError, match="num_humans"):
+        BatchedForecastSubprocVecEnv(2, num_workers=2, config={"num_humans": -1})
+
+
+def test_training_over_workers_learns_the_same_weights(tmp_path):
+    import torch
+    from stable_baselines3 import PPO
+
+    from crowdnav_geo.policies.training import train_agent
+
+    weights = []
+    for workers in (1, 2):
+        card = train_agent(
+            tmp_path / f"w{workers}",
+            env_id="CrowdGeo-v0",
+            config=CONFIG,
+            total_timesteps=64,
+            n_envs=2,
+            workers=workers,
+            eval_episodes=0,
+            checkpoint_every=0,
+            progress=False,
+            tensorboard=False,
+            algo_kwargs={"n_steps": 16, "batch_size": 16, "n_epochs": 1},
+        )
+        assert card["workers"] == workers and card["timesteps_done"] == 64
+        model = PPO.load(tmp_path / f"w{workers}" / "model.zip", device="cpu")
+        weights.append(torch.nn.utils.parameters_to_vector(model.policy.parameters()))
+    torch.testing.assert_close(weights[0], weights[1], rtol=0, atol=0)
+
+
+def test_train_rejects_more_workers_than_envs(tmp_path):
+    from crowdnav_geo.cli import main
+
+    assert main(["policy", "train", "--n-envs", "2", "--workers", "3", "--out", str(tmp_path)]) == 2
