@@ -7,6 +7,7 @@ padding small; graphs are built once per split, without autograd.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from typing import Literal
 
@@ -17,7 +18,13 @@ from torch import Tensor
 from crowdnav_geo.data import WindowSet
 from crowdnav_geo.forecast.graphs import GraphConfig, build_graphs
 
-Batching = Literal["bucket", "random"]
+Batching = Literal["bucket", "random", "random_chunked"]
+
+#: ``random_chunked``: the fixed cost of one chunk's forward and backward pass, in padded
+#: pedestrian slots (a chunk of n windows padded to V pedestrians costs about this + n V). Chosen
+#: by timing 3 hotel epochs on this CPU: 1,000-3,000 gave 6.2-6.5 s against 8.4 s for the padded
+#: ``random`` batches (and 3.3 s for ``bucket``); 200 gave 9.1 s (too many small calls).
+CHUNK_OVERHEAD_SLOTS = 2000.0
 
 
 @dataclass(frozen=True)
@@ -210,7 +217,8 @@ def batch_indices(
         rng: Shuffles windows and batch order; None keeps the data order (evaluation).
         batching: ``bucket`` sorts the shuffled windows by pedestrian count before cutting them
             into batches (little padding; batch order shuffled); ``random`` cuts the shuffled
-            order directly (the reference's sampling).
+            order directly (the reference's sampling); ``random_chunked`` draws the same batches
+            as ``random`` and orders each by pedestrian count (stable), for :func:`chunks`.
     """
     order = np.arange(len(num_peds)) if rng is None else rng.permutation(len(num_peds))
     if batching == "bucket":
@@ -218,4 +226,36 @@ def batch_indices(
     batches = [order[i : i + batch_size] for i in range(0, len(order), batch_size)]
     if rng is not None and batching == "bucket":
         batches = [batches[i] for i in rng.permutation(len(batches))]
+    if batching == "random_chunked":
+        batches = [b[np.argsort(num_peds[b], kind="stable")] for b in batches]
     return batches
+
+
+def chunks(indices: np.ndarray, num_peds: np.ndarray) -> list[np.ndarray]:
+    """Cut a batch sorted by pedestrian count into the runs that are cheapest to compute.
+
+    With per-window BatchNorm statistics every window's output depends on that window alone, so
+    a batch computed chunk by chunk (losses summed, in this order) has the loss, gradients and
+    running statistics of the whole batch computed padded at once. The cut minimises the
+    modelled cost, :data:`CHUNK_OVERHEAD_SLOTS` per chunk plus its padded slots (windows x the
+    chunk's widest window), by dynamic programming over the sorted batch.
+
+    Args:
+        indices: int [N] window indices, sorted by pedestrian count.
+        num_peds: int [W] pedestrians per window.
+    """
+    sizes = np.maximum(num_peds[indices], 1).astype(np.float64)
+    n = len(sizes)
+    best = np.zeros(n + 1)  # best[j]: cheapest cost of the first j windows
+    cut = np.zeros(n + 1, dtype=np.int64)
+    for j in range(1, n + 1):
+        starts = np.arange(j)
+        # a chunk [i, j) is padded to sizes[j - 1], its widest window (the batch is sorted)
+        costs = best[:j] + CHUNK_OVERHEAD_SLOTS + (j - starts) * sizes[j - 1]
+        cut[j] = int(np.argmin(costs))
+        best[j] = costs[cut[j]]
+    bounds = [n]
+    while bounds[-1] > 0:
+        bounds.append(int(cut[bounds[-1]]))
+    bounds.reverse()
+    return [indices[a:b] for a, b in itertools.pairwise(bounds)]

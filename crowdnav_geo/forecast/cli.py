@@ -52,8 +52,9 @@ def add_parser(subparsers: Any) -> None:
     train.add_argument(
         "--batching",
         default="bucket",
-        choices=("bucket", "random"),
-        help="bucket: windows of similar pedestrian counts together; random: shuffled",
+        choices=("bucket", "random", "random_chunked"),
+        help="bucket: windows of similar pedestrian counts together; random: shuffled (the "
+        "reference's); random_chunked: shuffled, computed in chunks of similar counts",
     )
     train.add_argument("--rotate", action="store_true", help="random-rotation augmentation")
     train.add_argument(

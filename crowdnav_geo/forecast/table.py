@@ -140,6 +140,13 @@ ROWS: tuple[TableRow, ...] = (
         seeds=5,
     ),
     TableRow(
+        "Social-STGCNN (complete, K1), the reference's random batches",
+        "complete",
+        "inverse",
+        train_overrides={"batching": "random_chunked"},
+        tag="randbatch",
+    ),
+    TableRow(
         "G1 view, K1",
         "view",
         "inverse",

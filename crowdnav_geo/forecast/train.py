@@ -28,6 +28,7 @@ from crowdnav_geo.forecast.batches import (
     Batching,
     WindowTensors,
     batch_indices,
+    chunks,
     make_batch,
 )
 from crowdnav_geo.forecast.checkpoint import write_weights
@@ -55,8 +56,10 @@ class TrainConfig:
         momentum: SGD momentum (the reference uses none).
         clip_grad: Max gradient norm, or None (the reference default).
         seed: Seeds the weight init (torch.Generator) and the window order (numpy Generator).
-        batching: ``bucket`` (windows sorted by pedestrian count into batches, less padding) or
-            ``random`` (the reference's uniform shuffle).
+        batching: ``bucket`` (windows sorted by pedestrian count into batches, less padding),
+            ``random`` (the reference's uniform shuffle, each batch padded to its widest window)
+            or ``random_chunked`` (the same batches, computed in chunks of similar pedestrian
+            counts; exact with per-window BatchNorm, much less padding).
         rotation_augment: Rotate every training window by a random angle (ours, not the paper's).
         flip_augment: Mirror half of the training windows, y -> -y (ours).
         scale_augment: Scale every training window by a factor uniform in
@@ -77,7 +80,7 @@ class TrainConfig:
     momentum: float = 0.0
     clip_grad: float | None = None
     seed: int = 0
-    batching: Literal["bucket", "random"] = "bucket"
+    batching: Literal["bucket", "random", "random_chunked"] = "bucket"
     rotation_augment: bool = False
     flip_augment: bool = False
     scale_augment: float = 0.0
@@ -94,6 +97,11 @@ class TrainConfig:
             raise ConfigError(f"train.lr must be > 0, got {self.lr}")
         if not 0.0 <= self.scale_augment < 1.0:
             raise ConfigError(f"train.scale_augment must be in [0, 1), got {self.scale_augment}")
+        if self.batching == "random_chunked" and self.network.batch_stats != "window":
+            raise ConfigError(
+                "train.batching = 'random_chunked' is exact only with per-window BatchNorm "
+                f"statistics (network.batch_stats = 'window'), got {self.network.batch_stats!r}"
+            )
         if not (self.mean_ade_weight >= 0 and self.mean_ade_weight < float("inf")):
             raise ConfigError(
                 f"train.mean_ade_weight must be finite and >= 0, got {self.mean_ade_weight}"
@@ -154,15 +162,25 @@ def _train_epoch(
     augmentation = Augmentation(config.rotation_augment, config.flip_augment, config.scale_augment)
     losses = []
     for indices in batch_indices(data.num_peds, config.batch_size, rng, batching):
-        batch = make_batch(data, indices, *augmentation.draw(rng, len(indices)))
-        raw = model(batch.nodes, batch.graphs, batch.mask)
-        loss = window_objective(raw, batch.target, batch.mask, config.mean_ade_weight).mean()
+        draws = augmentation.draw(rng, len(indices))
+        parts = chunks(indices, data.num_peds) if batching == "random_chunked" else [indices]
         optimizer.zero_grad(set_to_none=True)
-        loss.backward()
+        total = 0.0
+        start = 0
+        for part in parts:  # one part unless chunked
+            rows = slice(start, start + len(part))
+            start += len(part)
+            batch = make_batch(data, part, *(d if d is None else d[rows] for d in draws))
+            raw = model(batch.nodes, batch.graphs, batch.mask)
+            objective = window_objective(raw, batch.target, batch.mask, config.mean_ade_weight)
+            # the batch mean, as its parts' shares (a single part: exactly the mean)
+            loss = objective.mean() if len(parts) == 1 else objective.sum() / len(indices)
+            loss.backward()
+            total += float(loss.detach())
         if config.clip_grad is not None:
             torch.nn.utils.clip_grad_norm_(model.parameters(), config.clip_grad)
         optimizer.step()
-        losses.append(float(loss.detach()))
+        losses.append(total)
     return float(np.mean(losses))
 
 

@@ -101,3 +101,49 @@ def test_augmented_training_is_deterministic() -> None:
     assert plain.history[0]["train_loss"] != first.history[0]["train_loss"]
     with pytest.raises(ConfigError, match="scale_augment"):
         TrainConfig(scale_augment=1.5)
+
+
+def test_chunked_random_batches_equal_one_padded_batch(monkeypatch: pytest.MonkeyPatch) -> None:
+    from crowdnav_geo.forecast import batches
+    from crowdnav_geo.forecast.batches import batch_indices, chunks
+    from crowdnav_geo.forecast.loss import window_objective
+    from crowdnav_geo.forecast.network import NetworkConfig, SocialSTGCNN
+
+    windows = synthetic_windows(np.random.default_rng(3), 40, max_peds=12)
+    tensors = WindowTensors.from_windows(windows, GraphConfig())
+    rng = np.random.default_rng(0)
+    indices = batch_indices(tensors.num_peds, 32, rng, "random_chunked")[0]
+    sizes = tensors.num_peds[indices]
+    assert (np.diff(sizes) >= 0).all()  # the batch is ordered by pedestrian count
+    assert len(chunks(indices, tensors.num_peds)) == 1  # tiny windows: one call is cheapest
+    monkeypatch.setattr(batches, "CHUNK_OVERHEAD_SLOTS", 2.0)  # cheap calls: many chunks
+    parts = chunks(indices, tensors.num_peds)
+    assert len(parts) > 2 and np.array_equal(np.concatenate(parts), indices)
+    padded_slots = sum(len(p) * int(tensors.num_peds[p].max()) for p in parts)
+    assert padded_slots < len(indices) * int(sizes.max())  # less padding than one batch
+
+    def run(groups: list[np.ndarray]) -> tuple[float, list[torch.Tensor], list[torch.Tensor]]:
+        model = SocialSTGCNN(NetworkConfig(), torch.Generator().manual_seed(0))
+        model.train()
+        total = 0.0
+        for group in groups:
+            batch = make_batch(tensors, group)
+            raw = model(batch.nodes, batch.graphs, batch.mask)
+            loss = window_objective(raw, batch.target, batch.mask, 0.0).sum() / len(indices)
+            loss.backward()
+            total += float(loss.detach())
+        grads = [p.grad.clone() for p in model.parameters() if p.grad is not None]
+        return total, grads, [b.clone() for b in model.buffers()]
+
+    padded, chunked = run([indices]), run(parts)
+    assert chunked[0] == pytest.approx(padded[0], rel=1e-5)
+    for a, b in zip(padded[1] + padded[2], chunked[1] + chunked[2], strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
+
+
+def test_chunked_batching_needs_per_window_statistics() -> None:
+    from crowdnav_geo.forecast.network import NetworkConfig
+
+    TrainConfig(batching="random_chunked")
+    with pytest.raises(ConfigError, match="batch_stats"):
+        TrainConfig(batching="random_chunked", network=NetworkConfig(batch_stats="batch"))
