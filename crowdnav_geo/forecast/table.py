@@ -269,6 +269,20 @@ ROWS: tuple[TableRow, ...] = (
         tag="loop1-rot",
         seeds=5,
     ),
+    TableRow(
+        "Ours: loop variant + rotation + flip + scale, complete, K1",
+        "complete",
+        "inverse",
+        train_overrides={
+            "network": {"residual_cv": True},
+            "mean_ade_weight": 1.0,
+            "rotation_augment": True,
+            "flip_augment": True,
+            "scale_augment": SCALE_HALF_WIDTH,
+        },
+        tag="loop1-rfs",
+        seeds=5,
+    ),
 )
 
 
