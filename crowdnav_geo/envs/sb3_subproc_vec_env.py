@@ -177,22 +177,34 @@ class BatchedForecastSubprocVecEnv(VecEnv):
             raise failures[0]
         return results
 
-    def _split(self, indices: VecEnvIndices) -> dict[int, list[int]]:
-        """Global sub-env indices -> {worker: local indices}, in worker order."""
+    def _split(self, indices: VecEnvIndices) -> tuple[dict[int, list[int]], list[int]]:
+        """Global indices -> ({worker: local indices}, each asked index's row in the answers).
+
+        The workers answer in worker order; the second list gives, for the ``k``-th asked index,
+        its row among the concatenated answers, so results come back in the order asked.
+        """
         shares: dict[int, list[int]] = {}
+        places: list[tuple[int, int]] = []  # (worker, position in its list) per asked index
         for i in self._get_indices(indices):
             if not 0 <= i < self.num_envs:
                 raise IndexError(f"sub-env index {i} outside [0, {self.num_envs})")
             w = int(np.searchsorted(self._starts, i, side="right")) - 1
-            shares.setdefault(w, []).append(i - self._starts[w])
-        return shares
+            local = shares.setdefault(w, [])
+            places.append((w, len(local)))
+            local.append(i - self._starts[w])
+        shares = dict(sorted(shares.items()))
+        offsets, total = {}, 0
+        for w, local in shares.items():
+            offsets[w], total = total, total + len(local)
+        return shares, [offsets[w] + position for w, position in places]
 
     def _call(self, command: str, indices: VecEnvIndices, payload: Any) -> list[Any]:
         """Send ``(command, payload + (local indices,))`` to the workers that hold ``indices``."""
-        shares = self._split(indices)
+        shares, landing = self._split(indices)
         for w, local in shares.items():
             self._connections[w].send((command, (*payload, local)))
-        return [value for answer in self._gather(shares) for value in answer]
+        answers = [value for answer in self._gather(shares) for value in answer]
+        return [answers[row] for row in landing]
 
     def _share(self, values: list[Any], w: int) -> list[Any]:
         return values[self._starts[w] : self._starts[w + 1]]

@@ -283,6 +283,13 @@ ROWS: tuple[TableRow, ...] = (
         tag="loop1-rfs",
         seeds=5,
     ),
+    TableRow(
+        "Ours: residual from CV (NLL only) + rotation augmentation, complete, K1",
+        "complete",
+        "inverse",
+        train_overrides={"network": {"residual_cv": True}, "rotation_augment": True},
+        tag="rescv-rot",
+    ),
 )
 
 

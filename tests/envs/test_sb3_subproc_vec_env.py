@@ -56,6 +56,8 @@ def test_attribute_calls_reach_the_right_sub_envs():
         assert remote.get_attr("label", indices=[0, 2]) == ["x", "x"]
         assert remote.env_method("get_wrapper_attr", "label", indices=2) == ["x"]
         assert remote.env_is_wrapped(BatchedForecastDummyVecEnv, indices=[1]) == [False]
+        remote.set_attr("label", "y", indices=[1])
+        assert remote.get_attr("label", indices=[2, 1, 0]) == ["x", "y", "x"]  # as asked
         with pytest.raises(AttributeError, match="no_such_attribute"):
             remote.get_attr("no_such_attribute")
         remote.seed(1)
