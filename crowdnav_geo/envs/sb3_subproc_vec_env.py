@@ -33,7 +33,13 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 from crowdnav_geo.envs.config import EnvConfig, env_overrides
 
 
-def _serve(connection: Connection, num_envs: int, env_id: str, config: dict[str, Any]) -> None:
+def _serve(
+    connection: Connection,
+    num_envs: int,
+    env_id: str,
+    config: dict[str, Any],
+    render_mode: str | None,
+) -> None:
     """Worker loop: build the share, then answer ``(command, payload)`` until ``close``.
 
     An exception in a command is sent back to the parent (which raises it) and the worker keeps
@@ -45,7 +51,9 @@ def _serve(connection: Connection, num_envs: int, env_id: str, config: dict[str,
 
     torch.set_num_threads(1)
     try:
-        venv = BatchedForecastDummyVecEnv(num_envs, env_id=env_id, config=config)
+        venv = BatchedForecastDummyVecEnv(
+            num_envs, env_id=env_id, config=config, render_mode=render_mode
+        )
     except Exception as error:
         connection.send(("error", _portable(error)))
         connection.close()
@@ -98,6 +106,8 @@ def _answer(venv: Any, command: str, payload: Any) -> Any:
     if command == "env_method":
         name, args, kwargs, indices = payload
         return venv.env_method(name, *args, indices=indices, **kwargs)
+    if command == "get_images":
+        return venv.get_images()
     if command == "env_is_wrapped":
         wrapper_class, indices = payload
         return venv.env_is_wrapped(wrapper_class, indices)
@@ -113,6 +123,7 @@ class BatchedForecastSubprocVecEnv(VecEnv):
             first ones get one more when ``num_envs`` does not divide).
         env_id: A registered CrowdGeo id.
         config: EnvConfig overrides for every sub-env.
+        render_mode: ``None`` or ``"rgb_array"`` (frames through ``get_images``).
         start_method: multiprocessing start method (``"spawn"`` is safe with torch).
 
     Raises:
@@ -126,6 +137,7 @@ class BatchedForecastSubprocVecEnv(VecEnv):
         num_workers: int = 2,
         env_id: str = "CrowdGeo-v0",
         config: Mapping[str, Any] | EnvConfig | None = None,
+        render_mode: str | None = None,
         start_method: str = "spawn",
     ) -> None:
         if num_envs < 1:
@@ -146,7 +158,7 @@ class BatchedForecastSubprocVecEnv(VecEnv):
         for size in self.sizes:
             parent, child = context.Pipe()
             process = context.Process(
-                target=_serve, args=(child, size, env_id, overrides), daemon=True
+                target=_serve, args=(child, size, env_id, overrides, render_mode), daemon=True
             )
             process.start()
             child.close()
@@ -266,6 +278,14 @@ class BatchedForecastSubprocVecEnv(VecEnv):
     ) -> list[bool]:
         """Whether each sub-env in ``indices`` is wrapped with ``wrapper_class``."""
         return self._call("env_is_wrapped", indices, (wrapper_class,))
+
+    def get_images(self) -> list[np.ndarray | None]:
+        """Each sub-env's ``render()`` frame (``rgb_array`` mode; else None for each)."""
+        if self.render_mode != "rgb_array":
+            return [None] * self.num_envs
+        for connection in self._connections:
+            connection.send(("get_images", None))
+        return [frame for frames in self._gather() for frame in frames]
 
     def close(self) -> None:
         """Stop the workers (safe to call twice)."""

@@ -33,6 +33,7 @@ class BatchedForecastDummyVecEnv(DummyVecEnv):
         num_envs: Number of sub-envs.
         env_id: A registered CrowdGeo id.
         config: EnvConfig overrides for every sub-env.
+        render_mode: ``None`` or ``"rgb_array"`` (frames through ``get_images``).
     """
 
     def __init__(
@@ -40,9 +41,15 @@ class BatchedForecastDummyVecEnv(DummyVecEnv):
         num_envs: int,
         env_id: str = "CrowdGeo-v0",
         config: Mapping[str, Any] | EnvConfig | None = None,
+        render_mode: str | None = None,
     ) -> None:
         overrides = env_overrides(config)
-        super().__init__([lambda: gym.make(env_id, config=overrides) for _ in range(num_envs)])
+        super().__init__(
+            [
+                lambda: gym.make(env_id, config=overrides, render_mode=render_mode)
+                for _ in range(num_envs)
+            ]
+        )
         self.crowd_envs: list[CrowdGeoEnv] = [env.unwrapped for env in self.envs]  # type: ignore[misc]
 
     def reset(self) -> VecEnvObs:
@@ -60,6 +67,16 @@ class BatchedForecastDummyVecEnv(DummyVecEnv):
         self._reset_seeds()
         self._reset_options()
         return self._obs_from_buf()
+
+    def get_images(self) -> list[np.ndarray | None]:
+        """Each sub-env's ``rgb_array`` frame (None for each without that render mode).
+
+        Renders the unwrapped envs: their resets bypass the wrappers (see :meth:`reset`), so
+        Gymnasium's order check would refuse the wrapped ``render``.
+        """
+        if self.render_mode != "rgb_array":
+            return [None] * self.num_envs
+        return [env.render() for env in self.crowd_envs]
 
     def step_wait(self) -> VecEnvStepReturn:
         """Advance all worlds, forecast the due ones together, finish, reset the finished ones."""

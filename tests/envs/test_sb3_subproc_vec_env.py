@@ -69,6 +69,29 @@ def test_attribute_calls_reach_the_right_sub_envs():
     remote.close()  # a second close does nothing
 
 
+def test_frames_come_from_every_worker():
+    remote = BatchedForecastSubprocVecEnv(2, num_workers=2, config=CONFIG)
+    try:
+        remote.seed(0)
+        remote.reset()
+        assert remote.get_images() == [None, None]  # no render mode
+    finally:
+        remote.close()
+    local = BatchedForecastDummyVecEnv(2, config=CONFIG, render_mode="rgb_array")
+    remote = BatchedForecastSubprocVecEnv(2, num_workers=2, config=CONFIG, render_mode="rgb_array")
+    try:
+        for venv in (local, remote):
+            venv.seed(4)
+            venv.reset()
+        frames, expected = remote.get_images(), local.get_images()
+        assert len(frames) == 2 and frames[0] is not None and frames[0].ndim == 3
+        for frame, reference in zip(frames, expected, strict=True):
+            np.testing.assert_array_equal(frame, reference)
+    finally:
+        local.close()
+        remote.close()
+
+
 def test_bad_arguments_and_configs_fail_with_clear_errors():
     with pytest.raises(ValueError, match="num_workers"):
         BatchedForecastSubprocVecEnv(2, num_workers=3)
