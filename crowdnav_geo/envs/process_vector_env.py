@@ -20,7 +20,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from crowdnav_geo.envs.config import EnvConfig, env_overrides
-from crowdnav_geo.envs.vector_env import BatchedForecastVectorEnv, expand_seeds
+from crowdnav_geo.envs.vector_env import BatchedForecastVectorEnv, expand_seeds, share_sizes
 
 
 def _worker(connection: Connection, num_envs: int, kwargs: dict[str, Any]) -> None:
@@ -91,13 +91,8 @@ class ProcessBatchedVectorEnv(VectorEnv[Any, Any, Any]):
         preset: str | None = None,
         context: str = "spawn",
     ) -> None:
-        if not 1 <= num_workers <= num_envs:
-            raise ValueError(
-                f"num_workers must be in [1, num_envs = {num_envs}], got {num_workers}"
-            )
+        self.sizes = share_sizes(num_envs, num_workers)
         self.num_envs = num_envs
-        base, extra = divmod(num_envs, num_workers)
-        self.sizes = [base + (1 if w < extra else 0) for w in range(num_workers)]
         kwargs: dict[str, Any] = {
             "env_id": env_id,
             "config": env_overrides(config),

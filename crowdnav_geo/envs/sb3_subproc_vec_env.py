@@ -31,6 +31,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 )
 
 from crowdnav_geo.envs.config import EnvConfig, env_overrides
+from crowdnav_geo.envs.vector_env import share_sizes
 
 
 def _serve(
@@ -140,15 +141,8 @@ class BatchedForecastSubprocVecEnv(VecEnv):
         render_mode: str | None = None,
         start_method: str = "spawn",
     ) -> None:
-        if num_envs < 1:
-            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
-        if not 1 <= num_workers <= num_envs:
-            raise ValueError(
-                f"num_workers must be in [1, num_envs = {num_envs}], got {num_workers}"
-            )
         gym.spec(env_id)  # an unknown id fails here, with Gymnasium's message
-        base, extra = divmod(num_envs, num_workers)
-        self.sizes = [base + (1 if w < extra else 0) for w in range(num_workers)]
+        self.sizes = share_sizes(num_envs, num_workers)
         self._starts = np.cumsum([0, *self.sizes]).tolist()
         context: Any = mp.get_context(start_method)
         overrides = env_overrides(config)
@@ -171,7 +165,6 @@ class BatchedForecastSubprocVecEnv(VecEnv):
             raise
         observation_space, action_space = spaces[0]
         super().__init__(num_envs, observation_space, action_space)
-        self._actions: np.ndarray | None = None
 
     # ------------------------------------------------------------------ messaging
     def _gather(self, workers: Iterable[int] | None = None) -> list[Any]:
@@ -241,12 +234,10 @@ class BatchedForecastSubprocVecEnv(VecEnv):
         actions = np.asarray(actions)
         for w, connection in enumerate(self._connections):
             connection.send(("step", actions[self._starts[w] : self._starts[w + 1]]))
-        self._actions = actions
 
     def step_wait(self) -> VecEnvStepReturn:
         """Gather the shares' (observations, rewards, dones, infos) in sub-env order."""
         results = self._gather()
-        self._actions = None
         self.reset_infos = [info for result in results for info in result[4]]
         return (
             self._concat([result[0] for result in results]),

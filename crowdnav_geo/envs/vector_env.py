@@ -161,3 +161,17 @@ def expand_seeds(seed: int | Sequence[int | None] | None, num_envs: int) -> list
     if len(seeds) != num_envs:
         raise ValueError(f"expected {num_envs} seeds, got {len(seeds)}")
     return seeds
+
+
+def share_sizes(num_envs: int, num_workers: int) -> list[int]:
+    """Sub-envs per worker: ``num_envs`` split as evenly as possible, the first ones one more.
+
+    Raises:
+        ValueError: ``num_envs < 1`` or ``num_workers`` outside ``[1, num_envs]``.
+    """
+    if num_envs < 1:
+        raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+    if not 1 <= num_workers <= num_envs:
+        raise ValueError(f"num_workers must be in [1, num_envs = {num_envs}], got {num_workers}")
+    base, extra = divmod(num_envs, num_workers)
+    return [base + (1 if w < extra else 0) for w in range(num_workers)]
