@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 import numpy as np
 
 from crowdnav_geo.crowd.config import CrowdConfig
-from crowdnav_geo.crowd.social_force import SocialForceModel
+from crowdnav_geo.crowd.social_force import SocialForceModel, arrival_speeds
 from crowdnav_geo.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -468,8 +468,7 @@ class GoalSeekingBehavior(HumanBehavior):
         if self.config.new_goal_on_arrival:
             return self.desired_speeds
         # slow down to stand at the goal
-        closeness = np.abs(self.goals - positions) * (1.0 / ARRIVAL_SLOWDOWN_M)
-        return self.desired_speeds * np.minimum(closeness, 1.0)
+        return arrival_speeds(self.desired_speeds, self.goals, positions, 1.0 / ARRIVAL_SLOWDOWN_M)
 
 
 @register_behavior
@@ -518,17 +517,21 @@ class SocialForceBehavior(GoalSeekingBehavior):
         """The social force itself, written by the kernel into ``out`` (see the base class)."""
         # One call straight into the model: at a few pedestrians the Python layers around the
         # compiled kernel cost more than the kernel.
+        # The slow-down at the goal (:meth:`_speeds`) is computed by the model, in the kernel.
         humans = positions[num_robots:]
+        stops = not self.config.new_goal_on_arrival
         self.crowd.model.velocities_after(
             horizon,
             humans,
             velocities[num_robots:],
             self._targets(humans),
-            self._speeds(humans),
+            self.desired_speeds,
             self.max_speeds,
             positions,
             velocities,
             self.crowd.strength,
             force_scale,
             out,
+            goals=self.goals if stops else None,
+            slowdown_distance=ARRIVAL_SLOWDOWN_M if stops else 0.0,
         )

@@ -33,6 +33,7 @@ import numpy as np
 from crowdnav_geo.crowd.config import SocialForceConfig
 from crowdnav_geo.crowd.social_force_numba import (
     NUM_PARAMS,
+    P_ARRIVAL_INV,
     P_COS_FOV,
     P_CUTOFF,
     P_FORCE_SCALE,
@@ -236,13 +237,18 @@ class SocialForceModel:
         source_strength: np.ndarray,
         force_scale: float = 0.0,
         out: np.ndarray | None = None,
+        goals: np.ndarray | None = None,
+        slowdown_distance: float = 0.0,
     ) -> np.ndarray:
         """Velocity ``complex [N]`` m/s after ``horizon`` s of constant social force, speed-capped.
 
         Arguments as in :meth:`accelerations`, plus ``max_speeds [N]`` m/s. With ``force_scale``
         (mass / horizon, kg/s) it returns instead the force [N] that reaches that velocity; ``out``
-        (complex ``[N]``) receives the result if given.
+        (complex ``[N]``) receives the result if given. With ``goals`` (complex ``[N]`` m) and
+        ``slowdown_distance > 0`` (m), each desired speed is first scaled by
+        ``min(|goal - x| / slowdown_distance, 1)``: pedestrians slow down to stand at their goal.
         """
+        arrival_inv = 1.0 / slowdown_distance if goals is not None and slowdown_distance else 0.0
         if self.kernel is not None:
             return self._run_kernel(
                 positions,
@@ -256,7 +262,12 @@ class SocialForceModel:
                 horizon,
                 force_scale,
                 out,
+                goals,
+                arrival_inv,
             )
+        if arrival_inv > 0.0:
+            assert goals is not None
+            desired_speeds = arrival_speeds(desired_speeds, goals, positions, arrival_inv)
         acc = self.accelerations(
             positions,
             velocities,
@@ -289,17 +300,22 @@ class SocialForceModel:
         horizon: float,
         force_scale: float = 0.0,
         out: np.ndarray | None = None,
+        goals: np.ndarray | None = None,
+        arrival_inv: float = 0.0,
     ) -> np.ndarray:
         assert self.kernel is not None
         if out is None:
             out = np.empty(len(positions), dtype=np.complex128)
-        self._params[P_HORIZON] = horizon
-        self._params[P_FORCE_SCALE] = force_scale
+        params = self._params
+        params[P_HORIZON] = horizon
+        params[P_FORCE_SCALE] = force_scale
+        params[P_ARRIVAL_INV] = arrival_inv
         self.kernel(
             positions,
             velocities,
             targets,
             desired_speeds,
+            targets if goals is None else goals,
             max_speeds,
             sources,
             source_velocities,
@@ -376,6 +392,18 @@ def limit_turn(velocities: np.ndarray, targets: np.ndarray, max_turn: float) -> 
     cap = max_turn * np.maximum(speed, TURN_MIN_SPEED)
     limited = velocities + (change.real + 1j * np.clip(change.imag, -cap, cap)) * heading
     return np.asarray(np.where(moving, limited, targets))
+
+
+def arrival_speeds(
+    desired_speeds: np.ndarray, goals: np.ndarray, positions: np.ndarray, inverse_distance: float
+) -> np.ndarray:
+    """Desired speeds ``[N]`` m/s scaled by ``min(|goal - x| * inverse_distance, 1)``.
+
+    Pedestrians slow down linearly within ``1 / inverse_distance`` m of their goal (complex
+    ``goals`` and ``positions`` ``[N]`` m) to stand there; the kernel computes the same in place.
+    """
+    closeness = np.abs(goals - positions) * inverse_distance
+    return np.asarray(desired_speeds * np.minimum(closeness, 1.0))
 
 
 def cap_speed(velocities: np.ndarray, max_speeds: np.ndarray) -> np.ndarray:

@@ -21,7 +21,8 @@ P_INV_TAU, P_STRENGTH, P_INV_RANGE, P_STEP_TIME, P_COS_FOV, P_OUT_OF_VIEW = rang
 P_WALL_STRENGTH, P_WALL_INV_RANGE, P_WALL_THICKNESS, P_HORIZON, P_CUTOFF = range(6, 11)
 P_FORCE_SCALE = 11
 P_TTC_STRENGTH, P_TTC_INV_TIME, P_TTC_HORIZON, P_TTC_MAX, P_TURN_RATE = range(12, 17)
-NUM_PARAMS = 17
+P_ARRIVAL_INV = 17  # [1/m] 1 / slow-down distance at the goal; 0: no slow-down
+NUM_PARAMS = 18
 #: [m/s] below this speed the turn-rate limit acts as at this speed, so standing people can step
 #: aside (slowly) in any direction
 TURN_MIN_SPEED = 0.5
@@ -32,6 +33,7 @@ def _kernel(
     velocities: np.ndarray,
     targets: np.ndarray,
     speeds: np.ndarray,
+    goals: np.ndarray,
     max_speeds: np.ndarray,
     sources: np.ndarray,
     source_velocities: np.ndarray,
@@ -49,22 +51,27 @@ def _kernel(
 
     With ``params[P_HORIZON] > 0`` it writes instead the velocity after that horizon, capped at
     ``max_speeds`` and turn-rate limited; with ``params[P_FORCE_SCALE] > 0`` as well, the force
-    ``scale * (v_capped - v)`` [N] (scale = mass / horizon) that reaches it.
+    ``scale * (v_capped - v)`` [N] (scale = mass / horizon) that reaches it. With
+    ``params[P_ARRIVAL_INV] > 0`` each desired speed is scaled by
+    ``min(|goal - x| * params[P_ARRIVAL_INV], 1)`` first (slowing down to stand at the goal).
     """
     inv_tau, strength, inv_range = params[0], params[1], params[2]
     step_time, cos_fov, out_of_view = params[3], params[4], params[5]
     wall_strength, wall_inv_range, wall_thickness = params[6], params[7], params[8]
     horizon, cutoff, force_scale = params[9], params[10], params[11]
     ttc_strength, ttc_inv_time, ttc_horizon = params[12], params[13], params[14]
-    ttc_max, turn_rate = params[15], params[16]
+    ttc_max, turn_rate, arrival_inv = params[15], params[16], params[17]
     for a in range(positions.shape[0]):
         px, py = positions[a].real, positions[a].imag
         tx, ty = targets[a].real - px, targets[a].imag - py
         norm = max(math.sqrt(tx * tx + ty * ty), 1e-9)
         ex, ey = tx / norm, ty / norm
         vx, vy = velocities[a].real, velocities[a].imag
-        ax = (speeds[a] * ex - vx) * inv_tau
-        ay = (speeds[a] * ey - vy) * inv_tau
+        want = speeds[a]
+        if arrival_inv > 0.0:
+            want *= min(abs(goals[a] - positions[a]) * arrival_inv, 1.0)
+        ax = (want * ex - vx) * inv_tau
+        ay = (want * ey - vy) * inv_tau
         kx, ky = 0.0, 0.0  # anticipatory (time-to-collision) acceleration
         for b in range(sources.shape[0]):
             if not valid[a, b]:
@@ -153,9 +160,9 @@ def _kernel(
 
 def _warm_up(compiled: Callable[..., Any]) -> None:
     one, ones, pair = np.zeros(1, np.complex128), np.ones(1), np.zeros((1, 1), bool)
-    # positions velocities targets speeds max_speeds sources source_vel strength contact
+    # positions velocities targets speeds goals max_speeds sources source_vel strength contact
     # bodies valid wall_start wall_along wall_len_sq params out
-    args = (one, one, one, ones, ones, one, one, ones, ones, ones, pair, one, one, ones)
+    args = (one, one, one, ones, one, ones, one, one, ones, ones, ones, pair, one, one, ones)
     compiled(*args, np.zeros(NUM_PARAMS), np.zeros(1, np.complex128))
 
 

@@ -181,3 +181,29 @@ def test_lookahead_follows_exits_and_entries(behavior):
     present = np.array(present)
     assert (~present[:, 0]).any() and present[-1, 0]  # the first one left and came back in
     np.testing.assert_allclose(predicted, np.array(future), atol=1e-9)  # no contacts: exact
+
+
+def test_slowdown_at_the_goal_is_the_same_in_numpy_and_numba():
+    rng = np.random.default_rng(11)
+    n = 8
+    positions = rng.normal(size=n) * 2 + 1j * rng.normal(size=n) * 2
+    velocities = rng.normal(size=n) * 0.5 + 1j * rng.normal(size=n) * 0.5
+    # half of them within the 1 m slow-down distance of their goal, half far from it
+    goals = positions + np.where(np.arange(n) < n // 2, 0.4, 4.0) * np.exp(
+        1j * rng.uniform(0, 6, n)
+    )
+    results = {}
+    for backend in ("numpy", "numba"):
+        model = SocialForceModel(SocialForceConfig(backend=backend), np.zeros((0, 2, 2)))
+        model.set_pairs(~np.eye(n, dtype=bool))
+        for slow in (0.0, 1.0):
+            results[backend, slow] = model.velocities_after(
+                0.1, positions, velocities, goals, np.full(n, 1.3), np.full(n, 1.7),
+                positions, velocities, np.ones(n), goals=goals, slowdown_distance=slow,
+            )  # fmt: skip
+    for slow in (0.0, 1.0):
+        np.testing.assert_allclose(results["numpy", slow], results["numba", slow], atol=1e-12)
+    near = np.arange(n) < n // 2
+    change = np.abs(results["numpy", 1.0] - results["numpy", 0.0])
+    assert change[near].min() > 1e-3  # those near the goal want less speed
+    assert change[~near].max() == 0.0  # the others are untouched
