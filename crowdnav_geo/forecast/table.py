@@ -284,6 +284,17 @@ ROWS: tuple[TableRow, ...] = (
         seeds=5,
     ),
     TableRow(
+        "Ours: loop variant + rotation augmentation, G1 view, K1",
+        "view",
+        "inverse",
+        train_overrides={
+            "network": {"residual_cv": True},
+            "mean_ade_weight": 1.0,
+            "rotation_augment": True,
+        },
+        tag="loop1-rot",
+    ),
+    TableRow(
         "Ours: residual from CV (NLL only) + rotation augmentation, complete, K1",
         "complete",
         "inverse",
