@@ -58,7 +58,10 @@ def check_observation(observation: Mapping[str, np.ndarray], *, step: int, agent
     """
     # The observation types hand out views of one buffer: a single sum checks all their keys.
     owners = [a if a.base is None else a.base for a in observation.values()]
-    if not all(owner is owners[0] for owner in owners):
+    first = owners[0] if owners else None
+    if all(owner is first for owner in owners):
+        owners = owners[:1]
+    else:
         owners = list({id(owner): owner for owner in owners}.values())
     if all(_finite(owner) for owner in owners):
         return
