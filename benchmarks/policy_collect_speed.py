@@ -3,7 +3,8 @@
 Every row collects PPO rollouts (``collect_rollouts`` only, no gradient updates; the attention
 extractor that ``crowdgeo policy train`` uses; CPU, 1 torch thread) from ``--n-envs`` copies of
 ``--env`` (default ``CrowdGeo-CrowdNavPP-v0``: 20 ORCA humans, 0.25 s steps, GNN forecasts every
-0.4 s), one row after the other in one run, on the same seeds:
+0.4 s; ``--env CrowdGeo-v0 --humans 20``: 20 social-force humans, 0.4 s steps, a forecast every
+step), one row after the other in one run, on the same seeds:
 
 - SB3's ``DummyVecEnv`` (one forecaster forward pass per sub-env) and our
   ``BatchedForecastDummyVecEnv`` (one per step for all sub-envs), both in this process;
@@ -66,6 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = script_parser(__doc__, out=True)
     parser.add_argument("--env", default="CrowdGeo-CrowdNavPP-v0", help="environment id")
     parser.add_argument("--forecaster", default="gnn", help="forecaster in the loop")
+    parser.add_argument(
+        "--humans", type=int, default=None, help="num_humans override (default: the env's own)"
+    )
     parser.add_argument("--n-envs", type=int, default=8, help="sub-envs of both vector envs")
     parser.add_argument("--n-steps", type=int, default=128, help="rollout length per sub-env")
     parser.add_argument("--rollouts", type=int, default=4, help="timed rollouts per side")
@@ -86,7 +90,9 @@ def main() -> None:
     args = build_parser().parse_args()
     out = output_folder(args.out) / "policy_collect_speed.json"
     torch.set_num_threads(1)
-    config = {"forecast": {"name": args.forecaster}}
+    config: dict[str, Any] = {"forecast": {"name": args.forecaster}}
+    if args.humans is not None:
+        config["num_humans"] = args.humans
     n = args.n_envs
     factories = [functools.partial(make_env, args.env, config) for _ in range(n)]
     makers: list[tuple[str, Any]] = [
@@ -112,7 +118,8 @@ def main() -> None:
         venv.seed(0)
         rows.append((name, collect_rate(venv, args.rollouts, args.n_steps)))
     base = rows[0][1]
-    title = f"PPO collection, {n} x {args.env} ({args.forecaster})"
+    humans = "" if args.humans is None else f", {args.humans} humans"
+    title = f"PPO collection, {n} x {args.env}{humans} ({args.forecaster})"
     print(f"| {title} | env steps/s | vs DummyVecEnv |")
     print("|---|---|---|")
     for name, rate in rows:
@@ -125,6 +132,7 @@ def main() -> None:
             "command": command_line("benchmarks/policy_collect_speed.py"),
             "env_id": args.env,
             "forecaster": args.forecaster,
+            "num_humans": args.humans,
             "n_envs": n,
             "steps_per_rollout": args.n_steps,
             "rollouts": args.rollouts,
