@@ -176,6 +176,7 @@ ROWS: tuple[TableRow, ...] = (
         "view_approach",
         "inverse",
         paper=_paper((0.75, 1.37), (0.38, 0.57), (0.47, 0.88), (0.34, 0.57), (0.30, 0.50)),
+        seeds=5,  # our best paper-graph row over seeds 0-2 (0.458/0.778; G1 view 0.458/0.788)
     ),
     TableRow(
         "G1 view, K2",
