@@ -68,7 +68,7 @@ def _kernel(
         ex, ey = tx / norm, ty / norm
         vx, vy = velocities[a].real, velocities[a].imag
         want = speeds[a]
-        if arrival_inv > 0.0:
+        if arrival_inv > 0.0:  # |goal - x| here may differ from numpy's complex abs in the last bit
             want *= min(abs(goals[a] - positions[a]) * arrival_inv, 1.0)
         ax = (want * ex - vx) * inv_tau
         ay = (want * ey - vy) * inv_tau
