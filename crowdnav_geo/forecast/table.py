@@ -158,6 +158,7 @@ ROWS: tuple[TableRow, ...] = (
         "view_thresh",
         "inverse",
         paper=_paper((0.76, 1.48), (0.40, 0.69), (0.45, 0.85), (0.33, 0.52), (0.29, 0.47)),
+        seeds=5,  # the best paper-graph row over seeds 0-2 (0.450/0.772)
     ),
     TableRow(
         "G3 approach (text), K1",
@@ -176,7 +177,7 @@ ROWS: tuple[TableRow, ...] = (
         "view_approach",
         "inverse",
         paper=_paper((0.75, 1.37), (0.38, 0.57), (0.47, 0.88), (0.34, 0.57), (0.30, 0.50)),
-        seeds=5,  # our best paper-graph row over seeds 0-2 (0.458/0.778; G1 view 0.458/0.788)
+        seeds=5,  # next to G2, the best paper-graph rows over seeds 0-2 (0.458/0.778)
     ),
     TableRow(
         "G1 view, K2",
