@@ -420,9 +420,30 @@ def agent_forecaster_findings(cells: Sequence[Cell]) -> list[str]:
             lines.append(
                 f"- Trained agents, {cell.column}, same recipe, {forecaster} ({cell.policy}) vs "
                 f"none ({base_cell.policy}): success {_rate(data, 'success_rate')} vs "
-                f"{_rate(base, 'success_rate')}, " + _versus(data, base)
+                f"{_rate(base, 'success_rate')} ({data['episodes']} and {base['episodes']} "
+                "episodes), " + _versus(data, base) + " " + _paired(data, base)
             )
     return lines
+
+
+def _paired(ours: dict[str, Any], theirs: dict[str, Any]) -> str:
+    """Exact two-sided McNemar test of success on the test episodes both cells ran.
+
+    Both cells run the test seeds in order from ``FIRST_SEED``, so episode ``i`` of one and of the
+    other start from the same scene; only the episodes that one solved and the other did not
+    (the discordant pairs) carry information about the difference.
+    """
+    count = min(len(ours["per_episode"]), len(theirs["per_episode"]))
+    pairs = list(zip(ours["per_episode"][:count], theirs["per_episode"][:count], strict=True))
+    only_ours = sum(1 for a, b in pairs if a["success"] and not b["success"])
+    only_theirs = sum(1 for a, b in pairs if b["success"] and not a["success"])
+    discordant = only_ours + only_theirs
+    tail = sum(math.comb(discordant, k) for k in range(min(only_ours, only_theirs) + 1))
+    p_value = min(1.0, 2.0 * tail / 2.0**discordant) if discordant else 1.0
+    return (
+        f"Paired over the same {count} test episodes: {only_ours} solved only with the "
+        f"forecaster, {only_theirs} only without (exact McNemar p = {p_value:.3g})."
+    )
 
 
 def write_report(cells: Sequence[Cell]) -> Path:

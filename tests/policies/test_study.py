@@ -43,3 +43,21 @@ def test_cells_of_an_older_study_version_are_run_again(tmp_path, monkeypatch):
     path = tmp_path / "navigation" / f"{cell.key}.json"
     path.write_text(json.dumps({**stored, "version": study.STUDY_VERSION - 1}))
     assert study.load_cell(cell) is None  # its numbers mean something else now
+
+
+def test_paired_test_counts_the_discordant_episodes_of_the_same_seeds():
+    _paired = study._paired
+
+    def cell(successes):
+        return {"per_episode": [{"success": s} for s in successes]}
+
+    # 10 episodes solved only with the forecaster, none only without, 5 by both, 2 by neither
+    ours = cell([True] * 10 + [True] * 5 + [False] * 2)
+    theirs = cell([False] * 10 + [True] * 5 + [False] * 2)
+    text = _paired(ours, theirs)
+    assert "same 17 test episodes: 10 solved only with the forecaster, 0 only without" in text
+    assert "p = 0.00195" in text  # 2 * 0.5**10
+    # the same outcomes both ways: no evidence
+    assert "p = 1)" in _paired(ours, ours)
+    # a longer cell is compared on the episodes both ran
+    assert "same 17 test episodes" in _paired(cell([True] * 30), theirs)
