@@ -131,6 +131,12 @@ PAPER_STATED_AVERAGE: dict[str, Pair] = {
 #: Scale augmentation of our rows: every window scaled by a factor uniform in [0.8, 1.2].
 SCALE_HALF_WIDTH = 0.2
 
+
+def _loop_variant(**augmentation: Any) -> dict[str, Any]:
+    """Train overrides of the loop variant (residual from CV, NLL + 1.0 x mean ADE), plus more."""
+    return {"network": {"residual_cv": True}, "mean_ade_weight": 1.0, **augmentation}
+
+
 ROWS: tuple[TableRow, ...] = (
     TableRow(
         "Social-STGCNN (complete, K1)",
@@ -256,18 +262,14 @@ ROWS: tuple[TableRow, ...] = (
         "Ours: loop variant (residual from CV, NLL + 1.0 x mean ADE), complete, K1",
         "complete",
         "inverse",
-        train_overrides={"network": {"residual_cv": True}, "mean_ade_weight": 1.0},
+        train_overrides=_loop_variant(),
         tag="loop1",
     ),
     TableRow(
         "Ours: loop variant + rotation augmentation, complete, K1",
         "complete",
         "inverse",
-        train_overrides={
-            "network": {"residual_cv": True},
-            "mean_ade_weight": 1.0,
-            "rotation_augment": True,
-        },
+        train_overrides=_loop_variant(rotation_augment=True),
         tag="loop1-rot",
         seeds=5,
     ),
@@ -275,13 +277,9 @@ ROWS: tuple[TableRow, ...] = (
         "Ours: loop variant + rotation + flip + scale, complete, K1",
         "complete",
         "inverse",
-        train_overrides={
-            "network": {"residual_cv": True},
-            "mean_ade_weight": 1.0,
-            "rotation_augment": True,
-            "flip_augment": True,
-            "scale_augment": SCALE_HALF_WIDTH,
-        },
+        train_overrides=_loop_variant(
+            rotation_augment=True, flip_augment=True, scale_augment=SCALE_HALF_WIDTH
+        ),
         tag="loop1-rfs",
         seeds=5,
     ),
@@ -289,11 +287,7 @@ ROWS: tuple[TableRow, ...] = (
         "Ours: loop variant + rotation augmentation, G1 view, K1",
         "view",
         "inverse",
-        train_overrides={
-            "network": {"residual_cv": True},
-            "mean_ade_weight": 1.0,
-            "rotation_augment": True,
-        },
+        train_overrides=_loop_variant(rotation_augment=True),
         tag="loop1-rot",
     ),
     TableRow(
