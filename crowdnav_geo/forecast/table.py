@@ -289,7 +289,7 @@ ROWS: tuple[TableRow, ...] = (
         "inverse",
         train_overrides=_loop_variant(rotation_augment=True),
         tag="loop1-rot",
-        seeds=5,  # our best ADE over seeds 0-2 (0.399/0.756; on complete 0.403/0.755 over 5)
+        seeds=5,  # our best row (seeds 0-4: 0.397/0.749; on complete 0.403/0.755)
     ),
     TableRow(
         "Ours: residual from CV (NLL only) + rotation augmentation, complete, K1",
