@@ -9,7 +9,9 @@ step), one row after the other in one run, on the same seeds:
 - SB3's ``DummyVecEnv`` (one forecaster forward pass per sub-env) and our
   ``BatchedForecastDummyVecEnv`` (one per step for all sub-envs), both in this process;
 - with ``--workers W`` > 1 also SB3's ``SubprocVecEnv`` (one process per sub-env) and our
-  ``BatchedForecastSubprocVecEnv`` (``W`` processes, one batched pass per share).
+  ``BatchedForecastSubprocVecEnv`` (``W`` shares, one batched pass per share): as shipped (this
+  process steps one share, waiting processes poll before they block) and as it was before that
+  (``W`` worker processes, blocking waits).
 
 Reported: env steps per second summed over the sub-envs, and each row's ratio to
 ``DummyVecEnv``. Worker processes only pay off on idle cores: run nothing else beside it.
@@ -106,9 +108,15 @@ def main() -> None:
         makers += [
             (f"SB3 SubprocVecEnv ({n} processes)", lambda: SubprocVecEnv(factories, "spawn")),
             (
-                f"BatchedForecastSubprocVecEnv ({args.workers} processes)",
+                f"BatchedForecastSubprocVecEnv ({args.workers} shares, one in this process)",
                 lambda: BatchedForecastSubprocVecEnv(
                     n, args.workers, env_id=args.env, config=config
+                ),
+            ),
+            (
+                f"BatchedForecastSubprocVecEnv ({args.workers} worker processes, no polling)",
+                lambda: BatchedForecastSubprocVecEnv(
+                    n, args.workers, env_id=args.env, config=config, local_share=False, spin_s=0
                 ),
             ),
         ]

@@ -1,16 +1,16 @@
-"""Batched-forecast vector envs spread over worker processes.
+"""Batched-forecast vector envs spread over processes.
 
-``ProcessBatchedVectorEnv(num_envs, num_workers)`` runs ``num_workers`` processes, each holding a
-:class:`~crowdnav_geo.envs.vector_env.BatchedForecastVectorEnv` of its share of the sub-envs (and
-its own forecaster, one forward pass per step for its share). The main process only scatters
-actions and gathers results, so worlds and forecasts of different shares run on different cores.
+``ProcessBatchedVectorEnv(num_envs, num_workers)`` splits the sub-envs into ``num_workers`` shares,
+each a :class:`~crowdnav_geo.envs.vector_env.BatchedForecastVectorEnv` with its own forecaster (one
+forward pass per step for its share). This process steps the first share itself and one worker
+process steps each of the others, so worlds and forecasts of different shares run on different
+cores (see :mod:`crowdnav_geo.envs.share_link` for why, and for the polling of a waiting process).
 Sub-env ``i`` is seeded ``seed + i`` exactly as in a single ``BatchedForecastVectorEnv``, so both
 give the same trajectories.
 """
 
 from __future__ import annotations
 
-import multiprocessing as mp
 from collections.abc import Mapping, Sequence
 from multiprocessing.connection import Connection
 from typing import Any
@@ -20,31 +20,28 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from crowdnav_geo.envs.config import EnvConfig, env_overrides
-from crowdnav_geo.envs.vector_env import BatchedForecastVectorEnv, expand_seeds, share_sizes
+from crowdnav_geo.envs.share_link import SharePool, check_spin, serve
+from crowdnav_geo.envs.vector_env import (
+    BatchedForecastVectorEnv,
+    checked_actions,
+    expand_seeds,
+    share_sizes,
+)
 
 
-def _worker(connection: Connection, num_envs: int, kwargs: dict[str, Any]) -> None:
-    """Serve ``("reset", (seeds, options))``, ``("step", actions)`` and ``("close", None)``."""
-    import torch
+def _answer(envs: BatchedForecastVectorEnv, command: str, payload: Any) -> Any:
+    """Run ``("reset", (seeds, options))`` or ``("step", actions)`` on a share."""
+    if command == "reset":
+        seeds, options = payload
+        return envs.reset(seed=seeds, options=options)
+    if command == "step":
+        return envs.step(payload)
+    raise ValueError(f"unknown command {command!r}")
 
-    torch.set_num_threads(1)
-    envs = BatchedForecastVectorEnv(num_envs, **kwargs)
-    try:
-        while True:
-            command, payload = connection.recv()
-            if command == "reset":
-                seeds, options = payload
-                connection.send(("ok", envs.reset(seed=seeds, options=options)))
-            elif command == "step":
-                connection.send(("ok", envs.step(payload)))
-            elif command == "close":
-                connection.send(("ok", None))
-                break
-    except Exception as error:  # report to the parent instead of dying silently
-        connection.send(("error", f"{type(error).__name__}: {error}"))
-    finally:
-        envs.close()
-        connection.close()
+
+def _worker(connection: Connection, num_envs: int, spin_s: float, kwargs: dict[str, Any]) -> None:
+    """A worker process: serve a share of ``num_envs`` sub-envs (see ``share_link.serve``)."""
+    serve(connection, lambda: BatchedForecastVectorEnv(num_envs, **kwargs), _answer, spin_s)
 
 
 def _concat_infos(infos: list[dict[str, Any]], sizes: list[int]) -> dict[str, Any]:
@@ -70,14 +67,22 @@ def _concat_infos(infos: list[dict[str, Any]], sizes: list[int]) -> dict[str, An
 
 
 class ProcessBatchedVectorEnv(VectorEnv[Any, Any, Any]):
-    """``num_envs`` CrowdGeo sub-envs in ``num_workers`` processes, batched forecasts in each.
+    """``num_envs`` CrowdGeo sub-envs in ``num_workers`` shares, batched forecasts in each.
 
     Args:
         num_envs: Total sub-envs.
-        num_workers: Processes (each gets ``num_envs / num_workers`` sub-envs, the first ones
-            one more when it does not divide).
+        num_workers: Shares, each stepped by its own process (each gets ``num_envs /
+            num_workers`` sub-envs, the first ones one more when it does not divide).
         env_id, config, preset: As for :class:`BatchedForecastVectorEnv`.
         context: multiprocessing start method (``"spawn"`` is safe with torch).
+        local_share: Step the first share in this process (``num_workers - 1`` worker
+            processes); False starts a worker process for every share.
+        spin_s: How long [s] a waiting process polls before it blocks; None: 0.02 s when every
+            process has a core, else 0.
+
+    Raises:
+        ValueError: ``num_workers`` outside ``[1, num_envs]``, or a bad ``spin_s``.
+        Exception: What building a share raised (a bad config's ``ConfigError``).
     """
 
     metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP}  # noqa: RUF012
@@ -90,6 +95,8 @@ class ProcessBatchedVectorEnv(VectorEnv[Any, Any, Any]):
         config: Mapping[str, Any] | EnvConfig | None = None,
         preset: str | None = None,
         context: str = "spawn",
+        local_share: bool = True,
+        spin_s: float | None = None,
     ) -> None:
         self.sizes = share_sizes(num_envs, num_workers)
         self.num_envs = num_envs
@@ -98,32 +105,27 @@ class ProcessBatchedVectorEnv(VectorEnv[Any, Any, Any]):
             "config": env_overrides(config),
             "preset": preset,
         }
-        probe = BatchedForecastVectorEnv(1, **kwargs)  # for the spaces, in this process
-        self.single_observation_space = probe.single_observation_space
-        self.single_action_space = probe.single_action_space
-        probe.close()
+        check_spin(spin_s, 1)  # a bad value fails before any share is built
+        first = BatchedForecastVectorEnv(self.sizes[0] if local_share else 1, **kwargs)
+        self.single_observation_space = first.single_observation_space
+        self.single_action_space = first.single_action_space
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.render_mode = None
-        ctx: Any = mp.get_context(context)
-        self._connections: list[Connection] = []
-        self._processes: list[Any] = []
-        for size in self.sizes:
-            parent, child = ctx.Pipe()
-            process = ctx.Process(target=_worker, args=(child, size, kwargs), daemon=True)
-            process.start()
-            child.close()
-            self._connections.append(parent)
-            self._processes.append(process)
-
-    def _gather(self) -> list[Any]:
-        results = []
-        for connection in self._connections:
-            status, payload = connection.recv()
-            if status != "ok":
-                raise RuntimeError(f"a ProcessBatchedVectorEnv worker failed: {payload}")
-            results.append(payload)
-        return results
+        self._pool = SharePool(
+            self.sizes,
+            first,
+            _answer,
+            _worker,
+            (kwargs,),
+            context=context,
+            local_share=local_share,
+            spin_s=spin_s,
+            name=type(self).__name__,
+        )
+        self._links = self._pool.links
+        self._processes = self._pool.processes
+        self._gather = self._pool.gather
 
     def reset(
         self,
@@ -134,8 +136,8 @@ class ProcessBatchedVectorEnv(VectorEnv[Any, Any, Any]):
         """Reset all sub-envs; an int ``seed`` seeds sub-env i with ``seed + i``."""
         seeds = expand_seeds(seed, self.num_envs)
         start = 0
-        for connection, size in zip(self._connections, self.sizes, strict=True):
-            connection.send(("reset", (seeds[start : start + size], options)))
+        for link, size in zip(self._links, self.sizes, strict=True):
+            link.send(("reset", (seeds[start : start + size], options)))
             start += size
         results = self._gather()
         observations = self._concat_obs([r[0] for r in results])
@@ -144,11 +146,15 @@ class ProcessBatchedVectorEnv(VectorEnv[Any, Any, Any]):
     def step(
         self, actions: Any
     ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        """Scatter the actions, step every share in parallel, gather the results."""
-        actions = np.asarray(actions)
+        """Scatter the actions, step every share in parallel, gather the results.
+
+        Raises:
+            InvalidActionError: A NaN/inf action or a batch of the wrong size (nothing moves).
+        """
+        actions = np.asarray(checked_actions(actions, self.num_envs))
         start = 0
-        for connection, size in zip(self._connections, self.sizes, strict=True):
-            connection.send(("step", actions[start : start + size]))
+        for link, size in zip(self._links, self.sizes, strict=True):
+            link.send(("step", actions[start : start + size]))
             start += size
         results = self._gather()
         observations = self._concat_obs([r[0] for r in results])
@@ -159,15 +165,8 @@ class ProcessBatchedVectorEnv(VectorEnv[Any, Any, Any]):
         return observations, rewards, terminated, truncated, infos
 
     def close_extras(self, **kwargs: Any) -> None:
-        """Stop the workers."""
-        for connection in self._connections:
-            try:
-                connection.send(("close", None))
-                connection.recv()
-            except (BrokenPipeError, EOFError):
-                pass
-        for process in self._processes:
-            process.join(timeout=5)
+        """Stop the workers and close the in-process share."""
+        self._pool.close()
 
     @staticmethod
     def _concat_obs(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:

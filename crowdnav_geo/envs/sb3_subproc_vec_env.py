@@ -1,4 +1,4 @@
-"""A Stable-Baselines3 ``VecEnv`` of batched-forecast shares, one worker process per share.
+"""A Stable-Baselines3 ``VecEnv`` of batched-forecast shares spread over processes.
 
 :class:`BatchedForecastSubprocVecEnv` splits ``num_envs`` sub-envs into ``num_workers`` shares.
 Each worker process holds a :class:`~crowdnav_geo.envs.sb3_vec_env.BatchedForecastDummyVecEnv` of
@@ -15,9 +15,7 @@ Example:
 
 from __future__ import annotations
 
-import multiprocessing as mp
-import pickle
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from multiprocessing.connection import Connection
 from typing import Any
 
@@ -31,60 +29,28 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 )
 
 from crowdnav_geo.envs.config import EnvConfig, env_overrides
-from crowdnav_geo.envs.vector_env import share_sizes
+from crowdnav_geo.envs.sb3_vec_env import BatchedForecastDummyVecEnv
+from crowdnav_geo.envs.share_link import SharePool, check_spin, serve
+from crowdnav_geo.envs.vector_env import checked_actions, share_sizes
 
 
 def _serve(
     connection: Connection,
     num_envs: int,
+    spin_s: float,
     env_id: str,
     config: dict[str, Any],
     render_mode: str | None,
 ) -> None:
-    """Worker loop: build the share, then answer ``(command, payload)`` until ``close``.
-
-    An exception in a command is sent back to the parent (which raises it) and the worker keeps
-    serving, as an in-process vector env would stay usable after a failed call.
-    """
-    import torch
-
-    from crowdnav_geo.envs.sb3_vec_env import BatchedForecastDummyVecEnv
-
-    torch.set_num_threads(1)
-    try:
-        venv = BatchedForecastDummyVecEnv(
+    """A worker process: serve a share of ``num_envs`` sub-envs (see ``share_link.serve``)."""
+    serve(
+        connection,
+        lambda: BatchedForecastDummyVecEnv(
             num_envs, env_id=env_id, config=config, render_mode=render_mode
-        )
-    except Exception as error:
-        connection.send(("error", _portable(error)))
-        connection.close()
-        return
-    connection.send(("ok", (venv.observation_space, venv.action_space)))
-    try:
-        while True:
-            command, payload = connection.recv()
-            if command == "close":
-                connection.send(("ok", None))
-                break
-            try:
-                answer = ("ok", _answer(venv, command, payload))
-            except Exception as error:
-                answer = ("error", _portable(error))
-            connection.send(answer)
-    except (EOFError, KeyboardInterrupt):  # the parent went away
-        pass
-    finally:
-        venv.close()
-        connection.close()
-
-
-def _portable(error: Exception) -> Exception:
-    """``error`` itself if it pickles, else a RuntimeError with its type and message."""
-    try:
-        pickle.loads(pickle.dumps(error))
-    except Exception:
-        return RuntimeError(f"{type(error).__name__}: {error}")
-    return error
+        ),
+        _answer,
+        spin_s,
+    )
 
 
 def _answer(venv: Any, command: str, payload: Any) -> Any:
@@ -120,16 +86,19 @@ class BatchedForecastSubprocVecEnv(VecEnv):
 
     Args:
         num_envs: Total sub-envs.
-        num_workers: Worker processes; worker ``w`` holds a contiguous share of the sub-envs (the
-            first ones get one more when ``num_envs`` does not divide).
+        num_workers: Shares, each stepped by its own process; share ``w`` is a contiguous run of
+            the sub-envs (the first ones get one more when ``num_envs`` does not divide).
         env_id: A registered CrowdGeo id.
         config: EnvConfig overrides for every sub-env.
         render_mode: ``None`` or ``"rgb_array"`` (frames through ``get_images``).
         start_method: multiprocessing start method (``"spawn"`` is safe with torch).
+        local_share, spin_s: Whether this process steps the first share, and the polling window
+            of waiting processes, as for
+            :class:`~crowdnav_geo.envs.process_vector_env.ProcessBatchedVectorEnv`.
 
     Raises:
-        ValueError: ``num_workers`` outside ``[1, num_envs]``.
-        Exception: What building a share raised in a worker (a bad config's ``ConfigError``).
+        ValueError: ``num_workers`` outside ``[1, num_envs]``, or a bad ``spin_s``.
+        Exception: What building a share raised (a bad config's ``ConfigError``).
     """
 
     def __init__(
@@ -140,48 +109,35 @@ class BatchedForecastSubprocVecEnv(VecEnv):
         config: Mapping[str, Any] | EnvConfig | None = None,
         render_mode: str | None = None,
         start_method: str = "spawn",
+        local_share: bool = True,
+        spin_s: float | None = None,
     ) -> None:
         gym.spec(env_id)  # an unknown id fails here, with Gymnasium's message
         self.sizes = share_sizes(num_envs, num_workers)
         self._starts = np.cumsum([0, *self.sizes]).tolist()
-        context: Any = mp.get_context(start_method)
+        check_spin(spin_s, 1)  # a bad value fails before any share is built
         overrides = env_overrides(config)
-        self._connections: list[Connection] = []
-        self._processes: list[Any] = []
         self.closed = False
-        for size in self.sizes:
-            parent, child = context.Pipe()
-            process = context.Process(
-                target=_serve, args=(child, size, env_id, overrides, render_mode), daemon=True
-            )
-            process.start()
-            child.close()
-            self._connections.append(parent)
-            self._processes.append(process)
-        try:
-            spaces = self._gather()
-        except Exception:
-            self.close()  # a bad config fails in every worker: raise the first one's error
-            raise
-        observation_space, action_space = spaces[0]
-        super().__init__(num_envs, observation_space, action_space)
+        first = BatchedForecastDummyVecEnv(
+            self.sizes[0] if local_share else 1, env_id, overrides, render_mode
+        )  # a bad config fails here, before any worker starts
+        spaces = (first.observation_space, first.action_space)
+        self._pool = SharePool(
+            self.sizes,
+            first,
+            _answer,
+            _serve,
+            (env_id, overrides, render_mode),
+            context=start_method,
+            local_share=local_share,
+            spin_s=spin_s,
+            name=type(self).__name__,
+        )
+        self._connections = self._pool.links
+        self._gather = self._pool.gather
+        super().__init__(num_envs, *spaces)
 
     # ------------------------------------------------------------------ messaging
-    def _gather(self, workers: Iterable[int] | None = None) -> list[Any]:
-        indices = range(len(self._connections)) if workers is None else workers
-        results, failures = [], []
-        for w in indices:
-            try:
-                status, payload = self._connections[w].recv()
-            except EOFError as error:
-                raise RuntimeError(f"BatchedForecastSubprocVecEnv worker {w} died") from error
-            if status != "ok":
-                failures.append(payload)
-            results.append(payload)
-        if failures:  # every worker has answered, so the pipes stay in step
-            raise failures[0]
-        return results
-
     def _split(self, indices: VecEnvIndices) -> tuple[dict[int, list[int]], list[int]]:
         """Global indices -> ({worker: local indices}, each asked index's row in the answers).
 
@@ -230,8 +186,12 @@ class BatchedForecastSubprocVecEnv(VecEnv):
         return self._concat([observations for observations, _ in results])
 
     def step_async(self, actions: np.ndarray) -> None:
-        """Send each worker its share of ``actions`` ``[num_envs, ...]``."""
-        actions = np.asarray(actions)
+        """Send each share its part of ``actions`` ``[num_envs, ...]``.
+
+        Raises:
+            InvalidActionError: A NaN/inf action or a batch of the wrong size (nothing is sent).
+        """
+        actions = np.asarray(checked_actions(actions, self.num_envs))
         for w, connection in enumerate(self._connections):
             connection.send(("step", actions[self._starts[w] : self._starts[w + 1]]))
 
@@ -283,15 +243,4 @@ class BatchedForecastSubprocVecEnv(VecEnv):
         if self.closed:
             return
         self.closed = True
-        for connection in self._connections:
-            try:
-                connection.send(("close", None))
-                connection.recv()
-            except (BrokenPipeError, EOFError, OSError):
-                pass
-        for process in self._processes:
-            process.join(timeout=5)
-            if process.is_alive():
-                process.terminate()
-        for connection in self._connections:
-            connection.close()
+        self._pool.close()

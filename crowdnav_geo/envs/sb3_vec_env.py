@@ -23,7 +23,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepR
 
 from crowdnav_geo.envs.config import EnvConfig, env_overrides
 from crowdnav_geo.envs.crowd_env import CrowdGeoEnv
-from crowdnav_geo.envs.vector_env import forecast_envs
+from crowdnav_geo.envs.vector_env import checked_actions, forecast_envs
 
 
 class BatchedForecastDummyVecEnv(DummyVecEnv):
@@ -79,7 +79,13 @@ class BatchedForecastDummyVecEnv(DummyVecEnv):
         return [env.render() for env in self.crowd_envs]
 
     def step_wait(self) -> VecEnvStepReturn:
-        """Advance all worlds, forecast the due ones together, finish, reset the finished ones."""
+        """Advance all worlds, forecast the due ones together, finish, reset the finished ones.
+
+        Raises:
+            InvalidActionError: A NaN/inf action or a batch of the wrong size, before any world
+                moves.
+        """
+        self.actions = checked_actions(self.actions, self.num_envs)
         due = []
         for i, env in enumerate(self.crowd_envs):
             env._advance(self.actions[i])

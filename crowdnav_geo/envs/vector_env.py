@@ -20,6 +20,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from crowdnav_geo.envs.action import InvalidActionError
 from crowdnav_geo.envs.config import EnvConfig
 from crowdnav_geo.envs.crowd_env import CrowdGeoEnv
 from crowdnav_geo.envs.forecasting import HumanForecast
@@ -89,7 +90,13 @@ class BatchedForecastVectorEnv(VectorEnv[Any, Any, Any]):
     def step(
         self, actions: Any
     ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        """Step every sub-env (resetting those whose episode ended on the previous step)."""
+        """Step every sub-env (resetting those whose episode ended on the previous step).
+
+        Raises:
+            InvalidActionError: ``actions`` has not one row per sub-env, or a non-finite value
+                (checked before any sub-env moves, so a bad batch changes nothing).
+        """
+        actions = checked_actions(actions, self.num_envs)
         stepped, resetting = [], []
         for i, env in enumerate(self.envs):
             if self._autoreset[i]:
@@ -130,6 +137,29 @@ class BatchedForecastVectorEnv(VectorEnv[Any, Any, Any]):
 
     def _stack(self, observations: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
         return {key: np.stack([obs[key] for obs in observations]) for key in self._keys}
+
+
+def checked_actions(actions: Any, num_envs: int) -> Any:
+    """``actions`` as an array ``[num_envs, ...]`` when numeric; other kinds pass unchanged.
+
+    Raises:
+        InvalidActionError: A numeric batch with another leading size, or a NaN/inf in a row
+            (the message names the sub-env).
+    """
+    array = np.asarray(actions)
+    if array.dtype.kind not in "biuf":
+        return actions
+    if array.ndim == 0 or len(array) != num_envs:
+        raise InvalidActionError(
+            f"actions must have one row per sub-env ({num_envs}), got shape {array.shape}"
+        )
+    finite = np.isfinite(array.reshape(num_envs, -1)).all(axis=1)
+    if not finite.all():
+        bad = int(np.flatnonzero(~finite)[0])
+        raise InvalidActionError(
+            f"action of sub-env {bad} must be finite, got {array[bad].tolist()}"
+        )
+    return array
 
 
 def forecast_envs(envs: list[CrowdGeoEnv]) -> None:

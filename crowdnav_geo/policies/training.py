@@ -167,7 +167,7 @@ def train_agent(
     Sub-envs run in one :class:`~crowdnav_geo.envs.sb3_vec_env.BatchedForecastDummyVecEnv`, so the
     forecaster makes one batched forward pass per step (with ``workers > 1``: a
     :class:`~crowdnav_geo.envs.sb3_subproc_vec_env.BatchedForecastSubprocVecEnv`, one such pass per
-    worker's share; the same rollouts). Every ``checkpoint_every`` env steps the
+    share; the same rollouts). Every ``checkpoint_every`` env steps the
     model is saved atomically to ``out_dir/checkpoints/step_<N>.zip``; a later call with the same
     ``out_dir`` resumes from the newest one (PPO exactly; SAC without its replay buffer).
 

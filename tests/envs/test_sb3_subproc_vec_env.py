@@ -12,9 +12,10 @@ from crowdnav_geo.errors import ConfigError
 CONFIG = {"num_humans": 4, "time_limit": 3.0, "forecast": {"name": "constant_velocity"}}
 
 
-def test_workers_give_the_same_rollouts_as_one_process():
+@pytest.mark.parametrize("local_share", [True, False])
+def test_workers_give_the_same_rollouts_as_one_process(local_share):
     local = BatchedForecastDummyVecEnv(3, config=CONFIG)
-    remote = BatchedForecastSubprocVecEnv(3, num_workers=2, config=CONFIG)
+    remote = BatchedForecastSubprocVecEnv(3, num_workers=2, config=CONFIG, local_share=local_share)
     try:
         assert remote.sizes == [2, 1]
         local.seed(7)
@@ -97,6 +98,25 @@ def test_bad_arguments_and_configs_fail_with_clear_errors():
         BatchedForecastSubprocVecEnv(2, num_workers=3)
     with pytest.raises(ConfigError, match="num_humans"):
         BatchedForecastSubprocVecEnv(2, num_workers=2, config={"num_humans": -1})
+    with pytest.raises(ConfigError, match="num_humans"):
+        BatchedForecastSubprocVecEnv(2, num_workers=2, config={"num_humans": -1}, local_share=False)
+    with pytest.raises(ValueError, match="spin_s"):
+        BatchedForecastSubprocVecEnv(2, num_workers=2, spin_s=-1.0)
+
+
+def test_a_bad_action_reaches_no_share():
+    from crowdnav_geo.envs.action import InvalidActionError
+
+    remote = BatchedForecastSubprocVecEnv(2, num_workers=2, config=CONFIG)
+    try:
+        remote.seed(0)
+        remote.reset()
+        with pytest.raises(InvalidActionError, match="sub-env 0"):
+            remote.step(np.array([[np.nan, 0.0], [0.0, 0.0]], np.float32))
+        obs, *_ = remote.step(np.zeros((2, 2), np.float32))  # the pipes stay in step
+        assert obs["robot"].shape[0] == 2
+    finally:
+        remote.close()
 
 
 def test_training_over_workers_learns_the_same_weights(tmp_path):

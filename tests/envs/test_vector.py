@@ -58,12 +58,14 @@ def test_batched_forecasts_equal_one_env_at_a_time():
     vec.close()
 
 
-def test_process_vector_env_matches_the_in_process_one():
+@pytest.mark.parametrize("local_share", [True, False])
+def test_process_vector_env_matches_the_in_process_one(local_share):
     from crowdnav_geo.envs.process_vector_env import ProcessBatchedVectorEnv
 
     config = {**CONFIG, "forecast": {"name": "constant_velocity"}}
     local = BatchedForecastVectorEnv(3, config=config)
-    remote = ProcessBatchedVectorEnv(3, num_workers=2, config=config)
+    remote = ProcessBatchedVectorEnv(3, num_workers=2, config=config, local_share=local_share)
+    assert len(remote._processes) == (1 if local_share else 2)
     try:
         obs_a, _ = local.reset(seed=3)
         obs_b, _ = remote.reset(seed=3)
@@ -79,6 +81,31 @@ def test_process_vector_env_matches_the_in_process_one():
         assert remote.observation_space.contains(obs_b)
     finally:
         local.close()
+        remote.close()
+
+
+@pytest.mark.parametrize("local_share", [True, False])
+def test_process_vector_env_fails_cleanly_and_keeps_serving(local_share):
+    from crowdnav_geo.envs.action import InvalidActionError
+    from crowdnav_geo.envs.process_vector_env import ProcessBatchedVectorEnv
+    from crowdnav_geo.errors import ConfigError
+
+    config = {**CONFIG, "forecast": {"name": "constant_velocity"}}
+    with pytest.raises(ConfigError, match="num_humans"):
+        ProcessBatchedVectorEnv(2, config={"num_humans": -1}, local_share=local_share)
+    remote = ProcessBatchedVectorEnv(2, num_workers=2, config=config, local_share=local_share)
+    try:
+        remote.reset(seed=0)
+        bad = actions(0, 2)
+        bad[1, 1] = np.inf
+        with pytest.raises(InvalidActionError, match="sub-env 1"):
+            remote.step(bad)
+        with pytest.raises(ValueError, match="unknown command"):  # raised in a worker
+            remote._links[-1].send(("jump", None))
+            remote._gather([len(remote._links) - 1])
+        obs, *_ = remote.step(actions(0, 2))  # still serving
+        assert remote.observation_space.contains(obs)
+    finally:
         remote.close()
 
 
