@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from crowdnav_geo.forecast.graphs import GRAPH_DECIMALS, GraphConfig
+from crowdnav_geo.forecast.graphs_numba import MAX_PEDESTRIANS, load_graph_kernel
 
 _SCALE = 10.0**GRAPH_DECIMALS
 
@@ -38,8 +39,31 @@ def complete_inverse_graphs(
 
     Returns:
         float32 [B, T, P, P] A_t, equal to ``build_graphs(history, mask, GraphConfig(kernel_on=
-        kernel_on))``.
+        kernel_on))``. Computed by the compiled kernel of
+        :mod:`~crowdnav_geo.forecast.graphs_numba` (bit-identical) when numba is available.
     """
+    batch, steps, peds, _ = history.shape
+    compiled = load_graph_kernel() if peds <= MAX_PEDESTRIANS else None
+    if compiled is None:
+        return numpy_complete_inverse_graphs(history, mask, kernel_on)
+    masked = mask is not None and not mask.all()
+    flags = mask if mask is not None and masked else np.ones((batch, peds), bool)
+    out = np.empty((batch, steps, peds, peds), np.float32)
+    compiled(
+        np.ascontiguousarray(history, np.float64),
+        np.ascontiguousarray(flags, bool),
+        masked,
+        kernel_on == "positions",
+        _SCALE,
+        out,
+    )
+    return out
+
+
+def numpy_complete_inverse_graphs(
+    history: np.ndarray, mask: np.ndarray | None = None, kernel_on: str = "displacements"
+) -> np.ndarray:
+    """:func:`complete_inverse_graphs` in numpy whole-array passes (the compiled kernel's model)."""
     # Positions in units of 0.1 mm, rounded: P = rint(p * 1e4). ``build_graphs`` rounds the
     # displacement P_t / 1e4 - P_{t-1} / 1e4 again, which gives exactly (P_t - P_{t-1}) / 1e4 (the
     # difference of two integers is exact, and the float error before rounding is far below 0.5).
