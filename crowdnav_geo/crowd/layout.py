@@ -97,23 +97,27 @@ def place_without_overlap(
     Raises:
         SimulationError: A point cannot be placed; the message names which and why.
     """
-    placed = np.zeros((0, 2))
+    placed = np.zeros((count, 2))
     others = (
         np.zeros((0, 2)) if occupied is None else np.asarray(occupied, np.float64).reshape(-1, 2)
     )
+    walled = len(layout.all_wall_segments()) > 0 or len(layout.obstacles) > 0
     for index in range(count):
         tries = 0
         chosen = None
         while tries < max_tries and chosen is None:
             candidates = np.asarray(proposal(rng, batch), np.float64).reshape(-1, 2)
             tries += len(candidates)
-            ok = wall_clearance(candidates, layout) >= radius + clearance
-            if len(placed):
-                gaps = np.linalg.norm(candidates[:, None] - placed[None], axis=-1)
-                ok &= (gaps >= 2 * radius + clearance).all(axis=1)
+            # Without walls every clearance is infinite: the test would pass every candidate.
+            ok = (
+                wall_clearance(candidates, layout) >= radius + clearance
+                if walled
+                else np.ones(len(candidates), bool)
+            )
+            if index:
+                ok &= _apart(candidates, placed[:index], 2 * radius + clearance)
             if len(others):
-                gaps = np.linalg.norm(candidates[:, None] - others[None], axis=-1)
-                ok &= (gaps >= radius + occupied_radius + clearance).all(axis=1)
+                ok &= _apart(candidates, others, radius + occupied_radius + clearance)
             hits = np.flatnonzero(ok)
             if len(hits):
                 chosen = candidates[hits[0]]
@@ -123,8 +127,22 @@ def place_without_overlap(
                 f"overlapping another body or a wall after {max_tries} tries; use fewer agents, "
                 "smaller radii or a larger layout"
             )
-        placed = np.vstack([placed, chosen])
+        placed[index] = chosen
     return placed
+
+
+def _apart(candidates: np.ndarray, points: np.ndarray, gap: float) -> np.ndarray:
+    """Whether each candidate [K, 2] m is at least ``gap`` m from every point [M, 2] m: [K].
+
+    The distance is ``sqrt(dx * dx + dy * dy)``, the same float64 value ``np.linalg.norm``
+    gives over the last axis of the offsets (a sum of two squares), so decisions match it.
+    """
+    dx = candidates[:, 0, None] - points[None, :, 0]
+    dy = candidates[:, 1, None] - points[None, :, 1]
+    dx *= dx
+    dy *= dy
+    dx += dy
+    return np.asarray((np.sqrt(dx, out=dx) >= gap).all(axis=1))
 
 
 def validate_layout(
