@@ -61,6 +61,23 @@ def _kernel(
     horizon, cutoff, force_scale = params[9], params[10], params[11]
     ttc_strength, ttc_inv_time, ttc_horizon = params[12], params[13], params[14]
     ttc_max, turn_rate, arrival_inv = params[15], params[16], params[17]
+    # Per-source terms, computed once per call instead of once per pair (the same operations,
+    # so the same values): position, velocity, its step s, |s|^2, the squared reach |s| + cutoff
+    # of the cut-off test and the squared body radius of the time-to-collision test.
+    count = sources.shape[0]
+    src_x, src_y = np.empty(count), np.empty(count)
+    src_vx, src_vy = np.empty(count), np.empty(count)
+    step_x, step_y, step_sq = np.empty(count), np.empty(count), np.empty(count)
+    reach_sq, body_sq = np.empty(count), np.empty(count)
+    for b in range(count):
+        src_x[b], src_y[b] = sources[b].real, sources[b].imag
+        src_vx[b], src_vy[b] = source_velocities[b].real, source_velocities[b].imag
+        sx, sy = src_vx[b] * step_time, src_vy[b] * step_time
+        step_x[b], step_y[b] = sx, sy
+        step_sq[b] = sx * sx + sy * sy
+        reach = math.sqrt(step_sq[b]) + cutoff
+        reach_sq[b] = reach * reach
+        body_sq[b] = bodies[b] * bodies[b]
     for a in range(positions.shape[0]):
         px, py = positions[a].real, positions[a].imag
         tx, ty = targets[a].real - px, targets[a].imag - py
@@ -73,15 +90,15 @@ def _kernel(
         ax = (want * ex - vx) * inv_tau
         ay = (want * ey - vy) * inv_tau
         kx, ky = 0.0, 0.0  # anticipatory (time-to-collision) acceleration
-        for b in range(sources.shape[0]):
+        for b in range(count):
             if not valid[a, b]:
                 continue
             if ttc_strength > 0.0:
-                wx, wy = sources[b].real - px, sources[b].imag - py
-                ux, uy = vx - source_velocities[b].real, vy - source_velocities[b].imag
+                wx, wy = src_x[b] - px, src_y[b] - py
+                ux, uy = vx - src_vx[b], vy - src_vy[b]
                 qa = ux * ux + uy * uy
                 qb = wx * ux + wy * uy
-                qc = wx * wx + wy * wy - bodies[b] * bodies[b]
+                qc = wx * wx + wy * wy - body_sq[b]
                 disc = qb * qb - qa * qc
                 if qc > 0.0 and qb > 0.0 and disc > 0.0 and qa > 1e-9:
                     root = math.sqrt(disc)
@@ -91,13 +108,11 @@ def _kernel(
                         grad *= (2.0 / ttc + ttc_inv_time) / (ttc * root)
                         kx += grad * (ttc * ux - wx)
                         ky += grad * (ttc * uy - wy)
-            rx, ry = px - sources[b].real, py - sources[b].imag
-            sx, sy = source_velocities[b].real * step_time, source_velocities[b].imag * step_time
-            s_sq = sx * sx + sy * sy
+            rx, ry = px - src_x[b], py - src_y[b]
             d1_sq = rx * rx + ry * ry
-            reach = math.sqrt(s_sq) + cutoff
-            if d1_sq > reach * reach:
+            if d1_sq > reach_sq[b]:
                 continue
+            sx, sy, s_sq = step_x[b], step_y[b], step_sq[b]
             d1 = math.sqrt(d1_sq)
             if contact[b] > 0.0:  # measure the potential on the gap between body surfaces
                 gap = max(d1 - contact[b], 0.01)
