@@ -45,24 +45,28 @@ def _worker(connection: Connection, num_envs: int, spin_s: float, kwargs: dict[s
 
 
 def _concat_infos(infos: list[dict[str, Any]], sizes: list[int]) -> dict[str, Any]:
-    """Concatenate vector-env info dicts (arrays + ``_key`` masks, nested) along the env axis."""
-    keys: list[str] = []
-    for info in infos:
-        keys.extend(k for k in info if k not in keys)
+    """Concatenate vector-env info dicts (arrays + ``_key`` masks, nested) along the env axis.
+
+    A key that a share lacks gets zeros (``None`` for object arrays), as its ``_key`` mask does.
+    """
+    keys = dict.fromkeys(key for info in infos for key in info)  # first-seen order
     merged: dict[str, Any] = {}
     for key in keys:
         values = [info.get(key) for info in infos]
+        present = [v for v in values if v is not None]
         if any(isinstance(v, dict) for v in values):
             merged[key] = _concat_infos([v if isinstance(v, dict) else {} for v in values], sizes)
-            continue
-        template = next(np.asarray(v) for v in values if v is not None)
-        parts = []
-        for value, size in zip(values, sizes, strict=True):
-            if value is None:
-                fill = None if template.dtype == object else 0
-                value = np.full((size, *template.shape[1:]), fill, dtype=template.dtype)
-            parts.append(np.asarray(value))
-        merged[key] = np.concatenate(parts)
+        elif len(present) == len(values):  # the common case: every share has the key
+            merged[key] = np.concatenate(present)
+        else:
+            template = next(np.asarray(v) for v in values if v is not None)
+            parts = []
+            for value, size in zip(values, sizes, strict=True):
+                if value is None:
+                    fill = None if template.dtype == object else 0
+                    value = np.full((size, *template.shape[1:]), fill, dtype=template.dtype)
+                parts.append(np.asarray(value))
+            merged[key] = np.concatenate(parts)
     return merged
 
 

@@ -119,3 +119,17 @@ def test_batched_vector_env_reports_episode_metrics():
     assert infos["_episode_metrics"].all()
     assert infos["episode_metrics"]["steps"].tolist() == [3, 3]
     vec.close()
+
+
+def test_share_infos_concatenate_with_missing_keys_filled():
+    from crowdnav_geo.envs.process_vector_env import _concat_infos
+
+    first = {"a": np.array([1.0, 2.0]), "_a": np.array([True, True]), "m": {"x": np.array([1, 2])}}
+    second = {"b": np.array(["k"], dtype=object), "_b": np.array([True]), "m": {"x": np.array([3])}}
+    merged = _concat_infos([first, second], [2, 1])
+    assert list(merged) == ["a", "_a", "m", "b", "_b"]
+    np.testing.assert_array_equal(merged["a"], [1.0, 2.0, 0.0])
+    np.testing.assert_array_equal(merged["_a"], [True, True, False])
+    np.testing.assert_array_equal(merged["m"]["x"], [1, 2, 3])
+    assert merged["b"].tolist() == [None, None, "k"]
+    assert merged["_b"].tolist() == [False, False, True]
