@@ -6,9 +6,9 @@ reported as ms per reset; vector envs: their autoresets are inside the timing):
 1. one env, 5 humans, no forecaster (the peers' comparison: ``benchmarks/peers/crowdnav_speed.py``);
 2. one env, 20 humans, GNN forecast every step (dt = 0.4 s = the frame period; target >= 1,200);
 3. ``BatchedForecastVectorEnv`` of 16 x 20 humans, GNN forecasts of all 16 in one forward pass
-   (target >= 3,000 env-steps/s in total); ``ProcessBatchedVectorEnv``, the same split over
-   worker processes (one batched forward pass per worker); and gymnasium's ``SyncVectorEnv``
-   forecasting one env at a time.
+   (target >= 3,000 env-steps/s in total); ``ProcessBatchedVectorEnv``, the same split into
+   shares, one stepped in this process and one per worker process (one batched forward pass per
+   share); and gymnasium's ``SyncVectorEnv`` forecasting one env at a time.
 
 Every repetition runs each case once, in turn, so a change of load on the machine hits all of
 them; the table gives the median over ``--repeats`` repetitions, the range, and ``uptime``'s load.
@@ -97,7 +97,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--forecaster", default="gnn", help="forecaster of cases 2 and 3")
     parser.add_argument("--num-envs", type=int, default=16, help="sub-envs of the vector cases")
-    parser.add_argument("--workers", type=int, default=0, help="processes (0: CPUs, at most 4)")
+    parser.add_argument(
+        "--workers", type=int, default=0, help="shares of the process case (0: CPUs, at most 4)"
+    )
     return parser
 
 
@@ -132,7 +134,8 @@ def main() -> None:
             args.vector_steps,
         ),
         (
-            f"ProcessBatchedVectorEnv {n} x 20 humans, {workers} workers, {args.forecaster}",
+            f"ProcessBatchedVectorEnv {n} x 20 humans, {workers} shares (one in this process), "
+            f"{args.forecaster}",
             3000,
             vector_case(process_env),
             args.vector_steps,
