@@ -140,8 +140,8 @@ class ProcessBatchedVectorEnv(VectorEnv[Any, Any, Any]):
         """Reset all sub-envs; an int ``seed`` seeds sub-env i with ``seed + i``."""
         seeds = expand_seeds(seed, self.num_envs)
         start = 0
-        for link, size in zip(self._links, self.sizes, strict=True):
-            link.send(("reset", (seeds[start : start + size], options)))
+        for share, size in enumerate(self.sizes):
+            self._pool.send(share, ("reset", (seeds[start : start + size], options)))
             start += size
         results = self._gather()
         observations = self._concat_obs([r[0] for r in results])
@@ -157,8 +157,8 @@ class ProcessBatchedVectorEnv(VectorEnv[Any, Any, Any]):
         """
         actions = np.asarray(checked_actions(actions, self.num_envs))
         start = 0
-        for link, size in zip(self._links, self.sizes, strict=True):
-            link.send(("step", actions[start : start + size]))
+        for share, size in enumerate(self.sizes):
+            self._pool.send(share, ("step", actions[start : start + size]))
             start += size
         results = self._gather()
         observations = self._concat_obs([r[0] for r in results])

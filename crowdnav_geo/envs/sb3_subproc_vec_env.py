@@ -133,7 +133,6 @@ class BatchedForecastSubprocVecEnv(VecEnv):
             spin_s=spin_s,
             name=type(self).__name__,
         )
-        self._connections = self._pool.links
         self._gather = self._pool.gather
         super().__init__(num_envs, *spaces)
 
@@ -163,7 +162,7 @@ class BatchedForecastSubprocVecEnv(VecEnv):
         """Send ``(command, payload + (local indices,))`` to the workers that hold ``indices``."""
         shares, landing = self._split(indices)
         for w, local in shares.items():
-            self._connections[w].send((command, (*payload, local)))
+            self._pool.send(w, (command, (*payload, local)))
         answers = [value for answer in self._gather(shares) for value in answer]
         return [answers[row] for row in landing]
 
@@ -177,8 +176,9 @@ class BatchedForecastSubprocVecEnv(VecEnv):
     # ------------------------------------------------------------------ VecEnv API
     def reset(self) -> VecEnvObs:
         """Reset every sub-env with the seeds and options set through ``seed``/``set_options``."""
-        for w, connection in enumerate(self._connections):
-            connection.send(("reset", (self._share(self._seeds, w), self._share(self._options, w))))
+        for w in range(len(self.sizes)):
+            share = (self._share(self._seeds, w), self._share(self._options, w))
+            self._pool.send(w, ("reset", share))
         results = self._gather()
         self.reset_infos = [info for _, infos in results for info in infos]
         self._reset_seeds()
@@ -192,8 +192,8 @@ class BatchedForecastSubprocVecEnv(VecEnv):
             InvalidActionError: A NaN/inf action or a batch of the wrong size (nothing is sent).
         """
         actions = np.asarray(checked_actions(actions, self.num_envs))
-        for w, connection in enumerate(self._connections):
-            connection.send(("step", actions[self._starts[w] : self._starts[w + 1]]))
+        for w in range(len(self.sizes)):
+            self._pool.send(w, ("step", actions[self._starts[w] : self._starts[w + 1]]))
 
     def step_wait(self) -> VecEnvStepReturn:
         """Gather the shares' (observations, rewards, dones, infos) in sub-env order."""
@@ -234,8 +234,8 @@ class BatchedForecastSubprocVecEnv(VecEnv):
         """Each sub-env's ``render()`` frame (``rgb_array`` mode; else None for each)."""
         if self.render_mode != "rgb_array":
             return [None] * self.num_envs
-        for connection in self._connections:
-            connection.send(("get_images", None))
+        for w in range(len(self.sizes)):
+            self._pool.send(w, ("get_images", None))
         return [frame for frames in self._gather() for frame in frames]
 
     def close(self) -> None:

@@ -221,6 +221,17 @@ class SharePool:
             self.close()  # a bad config fails in every worker: raise the first one's error
             raise
 
+    def send(self, share: int, message: tuple[str, Any]) -> None:
+        """Send ``(command, payload)`` to ``share``.
+
+        Raises:
+            RuntimeError: Its worker process died.
+        """
+        try:
+            self.links[share].send(message)
+        except (BrokenPipeError, ConnectionResetError, EOFError) as error:
+            raise RuntimeError(f"{self.name} worker for share {share} died") from error
+
     def gather(self, shares: Iterable[int] | None = None) -> list[Any]:
         """Each share's answer, in share order; the first failure raised once all answered.
 
@@ -233,7 +244,7 @@ class SharePool:
         for w in indices:
             try:
                 status, payload = receive(self.links[w], self.spin_s)
-            except EOFError as error:
+            except (EOFError, ConnectionResetError) as error:
                 raise RuntimeError(f"{self.name} worker for share {w} died") from error
             if status != "ok":
                 failures.append(payload)

@@ -150,3 +150,17 @@ def test_train_rejects_more_workers_than_envs(tmp_path):
     from crowdnav_geo.cli import main
 
     assert main(["policy", "train", "--n-envs", "2", "--workers", "3", "--out", str(tmp_path)]) == 2
+
+
+def test_a_dead_worker_is_named():
+    remote = BatchedForecastSubprocVecEnv(2, num_workers=2, config=CONFIG)
+    try:
+        remote.seed(0)
+        remote.reset()
+        worker = remote._pool.processes[0]
+        worker.kill()
+        worker.join(timeout=10)
+        with pytest.raises(RuntimeError, match="worker for share 1 died"):
+            remote.step(np.zeros((2, 2), np.float32))
+    finally:
+        remote.close()

@@ -133,3 +133,19 @@ def test_share_infos_concatenate_with_missing_keys_filled():
     np.testing.assert_array_equal(merged["m"]["x"], [1, 2, 3])
     assert merged["b"].tolist() == [None, None, "k"]
     assert merged["_b"].tolist() == [False, False, True]
+
+
+def test_process_vector_env_names_a_dead_worker():
+    from crowdnav_geo.envs.process_vector_env import ProcessBatchedVectorEnv
+
+    config = {**CONFIG, "forecast": {"name": "constant_velocity"}}
+    remote = ProcessBatchedVectorEnv(2, num_workers=2, config=config)
+    try:
+        remote.reset(seed=0)
+        worker = remote._processes[0]
+        worker.kill()
+        worker.join(timeout=10)
+        with pytest.raises(RuntimeError, match="worker for share 1 died"):
+            remote.step(actions(0, 2))
+    finally:
+        remote.close()  # closing after a death does not hang or raise
