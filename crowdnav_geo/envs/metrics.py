@@ -34,6 +34,7 @@ import numpy as np
 
 from crowdnav_geo.envs.config import OBS_FRAMES, PRED_FRAMES
 from crowdnav_geo.envs.forecasting import HumanForecast, current_presence
+from crowdnav_geo.envs.scoring_numba import MAX_PEDESTRIANS, load_scoring_kernel
 from crowdnav_geo.envs.state import CrowdState
 
 #: Look-ahead [s] of the intrusion ratio: CrowdNav++'s ``sim.predict_steps`` (5) x 0.25 s.
@@ -170,6 +171,38 @@ class EpisodeMetrics:
 
     def _score(self, forecast: HumanForecast, made_at: int, seen: np.ndarray | None) -> None:
         """Score a forecast made at frame ``made_at`` against frames made_at + 1 .. made_at + 12."""
+        kernel = load_scoring_kernel()
+        peds = forecast.mask.shape[0]
+        if kernel is None or forecast.samples is not None or peds > MAX_PEDESTRIANS:
+            self._score_numpy(forecast, made_at, seen)
+            return
+        assert self._truth is not None and self._truth_present is not None
+        valid = np.empty(peds, bool)
+        ade, fde, sums = np.empty(peds), np.empty(peds), np.empty(2)
+        truth, present, start = self._truth, self._truth_present, made_at % PRED_FRAMES
+        count = kernel(truth, present, start, forecast.mean, forecast.mask, valid, ade, fde, sums)
+        if not count:
+            return
+        self.forecasts_scored += 1
+        self.pairs_scored += count
+        self._ade_sum += float(sums[0])
+        self._fde_sum += float(sums[1])
+        if seen is not None:
+            self._add_seen(seen if count == peds else seen[valid], ade[:count], fde[:count], count)
+
+    def _add_seen(self, seen: np.ndarray, ade: np.ndarray, fde: np.ndarray, count: int) -> None:
+        """Add ``count`` scored pairs to the split by frames of history seen ``seen`` int [M]."""
+        k = np.clip(seen, 0, OBS_FRAMES)
+        if int(k.min()) == OBS_FRAMES:  # all seen for 8 frames (the common case): one bin
+            # sequential sums, as bincount adds its weights
+            self._seen_pairs[OBS_FRAMES] += count
+            self._seen_ade_sum[OBS_FRAMES] += float(np.add.accumulate(ade)[-1])
+            self._seen_fde_sum[OBS_FRAMES] += float(np.add.accumulate(fde)[-1])
+        else:
+            self._add_seen_split(k, ade, fde)
+
+    def _score_numpy(self, forecast: HumanForecast, made_at: int, seen: np.ndarray | None) -> None:
+        """:meth:`_score` in numpy passes (with samples, or without numba; the kernel's model)."""
         assert self._truth is not None and self._truth_present is not None
         start = made_at % PRED_FRAMES  # frames made_at + 1 .. made_at + 12, oldest first
         truth = self._truth[start : start + PRED_FRAMES]  # [12, H, 2]
@@ -187,14 +220,7 @@ class EpisodeMetrics:
         self._ade_sum += float(ade.sum())
         self._fde_sum += float(fde.sum())
         if seen is not None:
-            k = np.clip(seen if everyone else seen[valid], 0, OBS_FRAMES)
-            if int(k.min()) == OBS_FRAMES:  # all seen for 8 frames (the common case): one bin
-                # sequential sums, as bincount adds its weights
-                self._seen_pairs[OBS_FRAMES] += count
-                self._seen_ade_sum[OBS_FRAMES] += float(np.add.accumulate(ade)[-1])
-                self._seen_fde_sum[OBS_FRAMES] += float(np.add.accumulate(fde)[-1])
-            else:
-                self._add_seen_split(k, ade, fde)
+            self._add_seen(seen if everyone else seen[valid], ade, fde, count)
         if forecast.samples is not None:
             sample_errors = np.linalg.norm(
                 forecast.samples[:, :, valid] - truth[None], axis=-1
