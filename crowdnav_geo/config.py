@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
 import types
 import typing
@@ -192,13 +193,25 @@ def check_finite_fields(config: Any, prefix: str = "") -> None:
 
 
 def config_to_dict(config: Any) -> dict[str, Any]:
-    """Return a JSON-ready nested dict of a dataclass config (tuples become lists)."""
-    return typing.cast(dict[str, Any], _to_plain(dataclasses.asdict(config)))
+    """Return a JSON-ready nested dict of a dataclass config (tuples become lists).
+
+    Equal to ``dataclasses.asdict`` with tuples turned into lists, in one pass: every dict and
+    list is new, and the leaves (numbers, strings, None) are immutable, so nothing is shared with
+    ``config``.
+    """
+    return typing.cast(dict[str, Any], _to_plain(config))
 
 
 def _to_plain(value: Any) -> Any:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {item.name: _to_plain(getattr(value, item.name)) for item in _fields(type(value))}
     if isinstance(value, dict):
         return {k: _to_plain(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
         return [_to_plain(v) for v in value]
     return value
+
+
+@functools.cache
+def _fields(kind: type) -> tuple[dataclasses.Field[Any], ...]:
+    return dataclasses.fields(kind)

@@ -60,3 +60,26 @@ def test_bad_values(overrides: dict, words: str) -> None:
 def test_to_dict_round_trip() -> None:
     config = apply_overrides(Env(), {"note": "x"})
     assert apply_overrides(Env(), config_to_dict(config)) == config
+
+
+def test_config_to_dict_is_asdict_with_lists_and_shares_nothing():
+    import dataclasses
+
+    from crowdnav_geo.envs.config import make_env_config
+
+    config = make_env_config("circle_crossing", {"action": {"base_planner_options": {"k": (1, 2)}}})
+    plain = config_to_dict(config)
+
+    def lists(value):
+        if isinstance(value, dict):
+            return {k: lists(v) for k, v in value.items()}
+        if isinstance(value, list | tuple):
+            return [lists(v) for v in value]
+        return value
+
+    assert plain == lists(dataclasses.asdict(config))
+    assert plain["action"]["base_planner_options"] == {"k": [1, 2]}
+    plain["action"]["base_planner_options"]["k"].append(3)
+    plain["reward"]["collision"] = -1e9
+    assert config.action.base_planner_options == {"k": (1, 2)}  # the config is untouched
+    assert config_to_dict(config)["reward"] != plain["reward"]
