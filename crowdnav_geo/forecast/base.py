@@ -220,9 +220,16 @@ def _compiled_gaussians(
     last = np.array(last_position, dtype=np.float32)  # a copy: often a view of the history
     mean = np.empty(step_mean.shape, dtype=np.float32)
     moments = np.empty((*step_rho.shape, 3), dtype=np.float32)
-    kernel(step_mean, step_sigma, step_rho, last, mean, moments)
+    derived = {
+        "moments": np.empty_like(moments),
+        "sigma": np.empty(step_sigma.shape, dtype=np.float32),
+        "rho": np.empty(step_rho.shape, dtype=np.float32),
+    }
+    kernel(step_mean, step_sigma, step_rho, last, mean, moments, *derived.values())
     terms = {"mean": mean, "step_mean": step_mean, "last_position": last, "step_moments": moments}
-    return Forecast(mask=mask.astype(bool), **terms)
+    forecast = Forecast(mask=mask.astype(bool), **terms)
+    forecast.__dict__.update(derived)  # the cached properties, already computed (same values)
+    return forecast
 
 
 def check_history(history: Any, mask: Any | None) -> tuple[np.ndarray, np.ndarray, bool]:

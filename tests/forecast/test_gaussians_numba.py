@@ -39,11 +39,26 @@ def test_compiled_terms_equal_numpy_bit_for_bit(seed: int, batch: int, peds: int
     mask = np.ones((batch, peds), dtype=bool)
     fast = base.forecast_from_gaussians(mu, sigma, rho, last, mask)
     slow = numpy_forecast(mu, sigma, rho, last, mask)
-    for name in ("mean", "step_moments", "last_position", "step_mean", "mask", "sigma", "rho"):
+    names = ("mean", "step_moments", "last_position", "step_mean", "mask", "sigma", "rho")
+    for name in (*names, "moments", "cov"):
         a, b = np.asarray(getattr(fast, name)), np.asarray(getattr(slow, name))
         assert a.dtype == b.dtype and a.shape == b.shape, name
         assert a.tobytes() == np.ascontiguousarray(b).tobytes(), name  # bits, not closeness
     assert fast.last_position is not last  # a copy, not a view of the caller's history
+
+
+def test_compiled_derived_terms_handle_zero_spread():
+    """Zero sigmas (a deterministic step) give rho 0, as the numpy properties do."""
+    mu, sigma, rho, last = network_like_outputs(5, 2, 6)
+    sigma = sigma.copy()
+    sigma[0, :, 2] = 0.0  # no spread at all for one pedestrian
+    sigma[1, :3, 4, 0] = 0.0  # none in x for its first steps
+    mask = np.ones((2, 6), dtype=bool)
+    fast = base.forecast_from_gaussians(mu, sigma, rho, last, mask)
+    slow = numpy_forecast(mu, sigma, rho, last, mask)
+    assert not fast.rho[0, :, 2].any() and not fast.sigma[0, :, 2].any()
+    for name in ("moments", "sigma", "rho"):
+        assert getattr(fast, name).tobytes() == getattr(slow, name).tobytes(), name
 
 
 def test_masked_or_unbatched_inputs_take_the_numpy_path():
