@@ -37,9 +37,16 @@ class Link(Protocol):
     def close(self) -> None: ...  # noqa: D102
 
 
+def usable_cores() -> int:
+    """Cores this process may run on (its affinity where the OS tells it, else the CPU count)."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
 def default_spin(processes: int) -> float:
     """Polling window [s] for ``processes`` busy processes: :data:`SPIN_S` if each has a core."""
-    return SPIN_S if processes <= (os.cpu_count() or 1) else 0.0
+    return SPIN_S if processes <= usable_cores() else 0.0
 
 
 def check_spin(spin_s: float | None, processes: int) -> float:
