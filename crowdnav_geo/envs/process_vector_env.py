@@ -25,7 +25,7 @@ from crowdnav_geo.envs.vector_env import (
     BatchedForecastVectorEnv,
     checked_actions,
     expand_seeds,
-    share_sizes,
+    split_shares,
 )
 
 
@@ -83,9 +83,12 @@ class ProcessBatchedVectorEnv(VectorEnv[Any, Any, Any]):
             processes); False starts a worker process for every share.
         spin_s: How long [s] a waiting process polls before it blocks; None: 0.02 s when every
             process has a core, else 0.
+        share_sizes: Sub-envs per share, share 0 first (None: an even split). Where this process
+            runs a policy between steps, a smaller share 0 balances the cores.
 
     Raises:
-        ValueError: ``num_workers`` outside ``[1, num_envs]``, or a bad ``spin_s``.
+        ValueError: ``num_workers`` outside ``[1, num_envs]``, a bad ``spin_s`` or
+            ``share_sizes``.
         Exception: What building a share raised (a bad config's ``ConfigError``).
     """
 
@@ -101,8 +104,9 @@ class ProcessBatchedVectorEnv(VectorEnv[Any, Any, Any]):
         context: str = "spawn",
         local_share: bool = True,
         spin_s: float | None = None,
+        share_sizes: Sequence[int] | None = None,
     ) -> None:
-        self.sizes = share_sizes(num_envs, num_workers)
+        self.sizes = split_shares(num_envs, num_workers, share_sizes)
         self.num_envs = num_envs
         kwargs: dict[str, Any] = {
             "env_id": env_id,

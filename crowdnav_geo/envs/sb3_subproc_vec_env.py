@@ -15,7 +15,7 @@ Example:
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from multiprocessing.connection import Connection
 from typing import Any
 
@@ -31,7 +31,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 from crowdnav_geo.envs.config import EnvConfig, env_overrides
 from crowdnav_geo.envs.sb3_vec_env import BatchedForecastDummyVecEnv
 from crowdnav_geo.envs.share_link import SharePool, check_spin, serve
-from crowdnav_geo.envs.vector_env import checked_actions, share_sizes
+from crowdnav_geo.envs.vector_env import checked_actions, split_shares
 
 
 def _serve(
@@ -95,9 +95,12 @@ class BatchedForecastSubprocVecEnv(VecEnv):
         local_share, spin_s: Whether this process steps the first share, and the polling window
             of waiting processes, as for
             :class:`~crowdnav_geo.envs.process_vector_env.ProcessBatchedVectorEnv`.
+        share_sizes: Sub-envs per share, share 0 first (None: an even split). Where this process
+            runs a policy between steps, a smaller share 0 balances the cores.
 
     Raises:
-        ValueError: ``num_workers`` outside ``[1, num_envs]``, or a bad ``spin_s``.
+        ValueError: ``num_workers`` outside ``[1, num_envs]``, a bad ``spin_s`` or
+            ``share_sizes``.
         Exception: What building a share raised (a bad config's ``ConfigError``).
     """
 
@@ -111,9 +114,10 @@ class BatchedForecastSubprocVecEnv(VecEnv):
         start_method: str = "spawn",
         local_share: bool = True,
         spin_s: float | None = None,
+        share_sizes: Sequence[int] | None = None,
     ) -> None:
         gym.spec(env_id)  # an unknown id fails here, with Gymnasium's message
-        self.sizes = share_sizes(num_envs, num_workers)
+        self.sizes = split_shares(num_envs, num_workers, share_sizes)
         self._starts = np.cumsum([0, *self.sizes]).tolist()
         check_spin(spin_s, 1)  # a bad value fails before any share is built
         overrides = env_overrides(config)

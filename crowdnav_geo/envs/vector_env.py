@@ -193,15 +193,27 @@ def expand_seeds(seed: int | Sequence[int | None] | None, num_envs: int) -> list
     return seeds
 
 
-def share_sizes(num_envs: int, num_workers: int) -> list[int]:
-    """Sub-envs per worker: ``num_envs`` split as evenly as possible, the first ones one more.
+def split_shares(num_envs: int, num_workers: int, sizes: Sequence[int] | None = None) -> list[int]:
+    """Sub-envs per share: ``sizes`` if given, else ``num_envs`` split as evenly as possible.
+
+    In an even split the first shares get one more. An explicit split lets a process that also
+    runs the policy (share 0 of a vector env with ``local_share``) step fewer sub-envs.
 
     Raises:
-        ValueError: ``num_envs < 1`` or ``num_workers`` outside ``[1, num_envs]``.
+        ValueError: ``num_envs < 1``, ``num_workers`` outside ``[1, num_envs]``, or ``sizes`` not
+            ``num_workers`` positive counts summing to ``num_envs``.
     """
     if num_envs < 1:
         raise ValueError(f"num_envs must be >= 1, got {num_envs}")
     if not 1 <= num_workers <= num_envs:
         raise ValueError(f"num_workers must be in [1, num_envs = {num_envs}], got {num_workers}")
+    if sizes is not None:
+        counts = [int(size) for size in sizes]
+        if len(counts) != num_workers or min(counts) < 1 or sum(counts) != num_envs:
+            raise ValueError(
+                f"share_sizes must be {num_workers} counts >= 1 summing to num_envs = "
+                f"{num_envs}, got {list(sizes)}"
+            )
+        return counts
     base, extra = divmod(num_envs, num_workers)
     return [base + (1 if w < extra else 0) for w in range(num_workers)]

@@ -298,6 +298,13 @@ ROWS: tuple[TableRow, ...] = (
         train_overrides={"network": {"residual_cv": True}, "rotation_augment": True},
         tag="rescv-rot",
     ),
+    TableRow(
+        "Ours: NLL + 1.0 x mean ADE + rotation augmentation (no residual), complete, K1",
+        "complete",
+        "inverse",
+        train_overrides={"mean_ade_weight": 1.0, "rotation_augment": True},
+        tag="ade-rot",
+    ),
 )
 
 

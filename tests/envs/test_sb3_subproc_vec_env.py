@@ -12,12 +12,17 @@ from crowdnav_geo.errors import ConfigError
 CONFIG = {"num_humans": 4, "time_limit": 3.0, "forecast": {"name": "constant_velocity"}}
 
 
-@pytest.mark.parametrize("local_share", [True, False])
-def test_workers_give_the_same_rollouts_as_one_process(local_share):
+@pytest.mark.parametrize(
+    ("local_share", "share_sizes", "sizes"),
+    [(True, None, [2, 1]), (False, None, [2, 1]), (True, [1, 2], [1, 2])],
+)
+def test_workers_give_the_same_rollouts_as_one_process(local_share, share_sizes, sizes):
     local = BatchedForecastDummyVecEnv(3, config=CONFIG)
-    remote = BatchedForecastSubprocVecEnv(3, num_workers=2, config=CONFIG, local_share=local_share)
+    remote = BatchedForecastSubprocVecEnv(
+        3, num_workers=2, config=CONFIG, local_share=local_share, share_sizes=share_sizes
+    )
     try:
-        assert remote.sizes == [2, 1]
+        assert remote.sizes == sizes
         local.seed(7)
         remote.seed(7)
         obs_a, obs_b = local.reset(), remote.reset()
@@ -102,6 +107,9 @@ def test_bad_arguments_and_configs_fail_with_clear_errors():
         BatchedForecastSubprocVecEnv(2, num_workers=2, config={"num_humans": -1}, local_share=False)
     with pytest.raises(ValueError, match="spin_s"):
         BatchedForecastSubprocVecEnv(2, num_workers=2, spin_s=-1.0)
+    for bad in ([2, 2], [3, 0], [3]):
+        with pytest.raises(ValueError, match="share_sizes"):
+            BatchedForecastSubprocVecEnv(3, num_workers=2, share_sizes=bad)
 
 
 def test_a_bad_action_reaches_no_share():

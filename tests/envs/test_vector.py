@@ -58,14 +58,19 @@ def test_batched_forecasts_equal_one_env_at_a_time():
     vec.close()
 
 
-@pytest.mark.parametrize("local_share", [True, False])
-def test_process_vector_env_matches_the_in_process_one(local_share):
+@pytest.mark.parametrize(
+    ("local_share", "share_sizes"), [(True, None), (False, None), (True, [1, 2])]
+)
+def test_process_vector_env_matches_the_in_process_one(local_share, share_sizes):
     from crowdnav_geo.envs.process_vector_env import ProcessBatchedVectorEnv
 
     config = {**CONFIG, "forecast": {"name": "constant_velocity"}}
     local = BatchedForecastVectorEnv(3, config=config)
-    remote = ProcessBatchedVectorEnv(3, num_workers=2, config=config, local_share=local_share)
+    remote = ProcessBatchedVectorEnv(
+        3, num_workers=2, config=config, local_share=local_share, share_sizes=share_sizes
+    )
     assert len(remote._processes) == (1 if local_share else 2)
+    assert remote.sizes == (share_sizes or [2, 1])
     try:
         obs_a, _ = local.reset(seed=3)
         obs_b, _ = remote.reset(seed=3)
