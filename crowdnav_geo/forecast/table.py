@@ -256,7 +256,6 @@ ROWS: tuple[TableRow, ...] = (
             "scale_augment": SCALE_HALF_WIDTH,
         },
         tag="rfs",
-        seeds=5,
     ),
     TableRow(
         "Ours: loop variant (residual from CV, NLL + 1.0 x mean ADE), complete, K1",
@@ -281,7 +280,6 @@ ROWS: tuple[TableRow, ...] = (
             rotation_augment=True, flip_augment=True, scale_augment=SCALE_HALF_WIDTH
         ),
         tag="loop1-rfs",
-        seeds=5,
     ),
     TableRow(
         "Ours: loop variant + rotation augmentation, G1 view, K1",
@@ -304,6 +302,7 @@ ROWS: tuple[TableRow, ...] = (
         "inverse",
         train_overrides={"mean_ade_weight": 1.0, "rotation_augment": True},
         tag="ade-rot",
+        seeds=5,
     ),
 )
 
