@@ -131,9 +131,6 @@ class ProcessBatchedVectorEnv(VectorEnv[Any, Any, Any]):
             spin_s=spin_s,
             name=type(self).__name__,
         )
-        self._links = self._pool.links
-        self._processes = self._pool.processes
-        self._gather = self._pool.gather
 
     def reset(
         self,
@@ -147,7 +144,7 @@ class ProcessBatchedVectorEnv(VectorEnv[Any, Any, Any]):
         for share, size in enumerate(self.sizes):
             self._pool.send(share, ("reset", (seeds[start : start + size], options)))
             start += size
-        results = self._gather()
+        results = self._pool.gather()
         observations = self._concat_obs([r[0] for r in results])
         return observations, _concat_infos([r[1] for r in results], self.sizes)
 
@@ -164,7 +161,7 @@ class ProcessBatchedVectorEnv(VectorEnv[Any, Any, Any]):
         for share, size in enumerate(self.sizes):
             self._pool.send(share, ("step", actions[start : start + size]))
             start += size
-        results = self._gather()
+        results = self._pool.gather()
         observations = self._concat_obs([r[0] for r in results])
         rewards = np.concatenate([r[1] for r in results])
         terminated = np.concatenate([r[2] for r in results])

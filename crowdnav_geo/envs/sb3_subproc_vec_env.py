@@ -137,7 +137,6 @@ class BatchedForecastSubprocVecEnv(VecEnv):
             spin_s=spin_s,
             name=type(self).__name__,
         )
-        self._gather = self._pool.gather
         super().__init__(num_envs, *spaces)
 
     # ------------------------------------------------------------------ messaging
@@ -167,7 +166,7 @@ class BatchedForecastSubprocVecEnv(VecEnv):
         shares, landing = self._split(indices)
         for w, local in shares.items():
             self._pool.send(w, (command, (*payload, local)))
-        answers = [value for answer in self._gather(shares) for value in answer]
+        answers = [value for answer in self._pool.gather(shares) for value in answer]
         return [answers[row] for row in landing]
 
     def _share(self, values: list[Any], w: int) -> list[Any]:
@@ -183,7 +182,7 @@ class BatchedForecastSubprocVecEnv(VecEnv):
         for w in range(len(self.sizes)):
             share = (self._share(self._seeds, w), self._share(self._options, w))
             self._pool.send(w, ("reset", share))
-        results = self._gather()
+        results = self._pool.gather()
         self.reset_infos = [info for _, infos in results for info in infos]
         self._reset_seeds()
         self._reset_options()
@@ -201,7 +200,7 @@ class BatchedForecastSubprocVecEnv(VecEnv):
 
     def step_wait(self) -> VecEnvStepReturn:
         """Gather the shares' (observations, rewards, dones, infos) in sub-env order."""
-        results = self._gather()
+        results = self._pool.gather()
         self.reset_infos = [info for result in results for info in result[4]]
         return (
             self._concat([result[0] for result in results]),
@@ -240,7 +239,7 @@ class BatchedForecastSubprocVecEnv(VecEnv):
             return [None] * self.num_envs
         for w in range(len(self.sizes)):
             self._pool.send(w, ("get_images", None))
-        return [frame for frames in self._gather() for frame in frames]
+        return [frame for frames in self._pool.gather() for frame in frames]
 
     def close(self) -> None:
         """Stop the workers (safe to call twice)."""

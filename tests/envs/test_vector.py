@@ -69,7 +69,7 @@ def test_process_vector_env_matches_the_in_process_one(local_share, share_sizes)
     remote = ProcessBatchedVectorEnv(
         3, num_workers=2, config=config, local_share=local_share, share_sizes=share_sizes
     )
-    assert len(remote._processes) == (1 if local_share else 2)
+    assert len(remote._pool.processes) == (1 if local_share else 2)
     assert remote.sizes == (share_sizes or [2, 1])
     try:
         obs_a, _ = local.reset(seed=3)
@@ -106,8 +106,8 @@ def test_process_vector_env_fails_cleanly_and_keeps_serving(local_share):
         with pytest.raises(InvalidActionError, match="sub-env 1"):
             remote.step(bad)
         with pytest.raises(ValueError, match="unknown command"):  # raised in a worker
-            remote._links[-1].send(("jump", None))
-            remote._gather([len(remote._links) - 1])
+            remote._pool.links[-1].send(("jump", None))
+            remote._pool.gather([len(remote._pool.links) - 1])
         obs, *_ = remote.step(actions(0, 2))  # still serving
         assert remote.observation_space.contains(obs)
     finally:
@@ -147,7 +147,7 @@ def test_process_vector_env_names_a_dead_worker():
     remote = ProcessBatchedVectorEnv(2, num_workers=2, config=config)
     try:
         remote.reset(seed=0)
-        worker = remote._processes[0]
+        worker = remote._pool.processes[0]
         worker.kill()
         worker.join(timeout=10)
         with pytest.raises(RuntimeError, match="worker for share 1 died"):
