@@ -304,6 +304,13 @@ ROWS: tuple[TableRow, ...] = (
         tag="ade-rot",
         seeds=5,
     ),
+    TableRow(
+        "Ours: NLL + 3.0 x mean ADE + rotation augmentation (no residual), complete, K1",
+        "complete",
+        "inverse",
+        train_overrides={"mean_ade_weight": 3.0, "rotation_augment": True},
+        tag="ade3-rot",
+    ),
 )
 
 
