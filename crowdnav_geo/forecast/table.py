@@ -302,7 +302,6 @@ ROWS: tuple[TableRow, ...] = (
         "inverse",
         train_overrides={"mean_ade_weight": 1.0, "rotation_augment": True},
         tag="ade-rot",
-        seeds=5,
     ),
     TableRow(
         "Ours: NLL + 3.0 x mean ADE + rotation augmentation (no residual), complete, K1",
@@ -310,6 +309,14 @@ ROWS: tuple[TableRow, ...] = (
         "inverse",
         train_overrides={"mean_ade_weight": 3.0, "rotation_augment": True},
         tag="ade3-rot",
+        seeds=5,
+    ),
+    TableRow(
+        "Ours: NLL + 10 x mean ADE + rotation augmentation (no residual), complete, K1",
+        "complete",
+        "inverse",
+        train_overrides={"mean_ade_weight": 10.0, "rotation_augment": True},
+        tag="ade10-rot",
     ),
 )
 
