@@ -27,6 +27,10 @@ class CheckpointError(CrowdGeoError, ValueError):
     """A checkpoint that is corrupt, from another architecture, or has wrong shapes."""
 
 
+class TrainingError(CrowdGeoError, RuntimeError):
+    """Training that cannot give usable weights: a loss that diverged to NaN or inf."""
+
+
 class SimulationError(CrowdGeoError, ValueError):
     """An impossible scene: overlapping spawns, a goal inside a wall, NaN or inf state."""
 

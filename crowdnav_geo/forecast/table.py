@@ -311,13 +311,6 @@ ROWS: tuple[TableRow, ...] = (
         tag="ade3-rot",
         seeds=5,
     ),
-    TableRow(
-        "Ours: NLL + 10 x mean ADE + rotation augmentation (no residual), complete, K1",
-        "complete",
-        "inverse",
-        train_overrides={"mean_ade_weight": 10.0, "rotation_augment": True},
-        tag="ade10-rot",
-    ),
 )
 
 

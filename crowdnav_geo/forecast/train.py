@@ -11,8 +11,10 @@ output folder resumes from it.
 from __future__ import annotations
 
 import copy
+import math
 import os
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -22,7 +24,7 @@ import torch
 
 from crowdnav_geo.config import config_to_dict
 from crowdnav_geo.data import WindowSet
-from crowdnav_geo.errors import CheckpointError, ConfigError
+from crowdnav_geo.errors import CheckpointError, ConfigError, TrainingError
 from crowdnav_geo.forecast.batches import (
     Augmentation,
     Batching,
@@ -237,7 +239,11 @@ def train(
         stop_after_epochs: Run at most this many epochs in this call (to test resuming).
 
     Returns:
-        The best model and the loss history.
+        The best model and the loss history. A training loss that turns NaN or inf ends the
+        run at once, keeping the best weights so far (with a warning).
+
+    Raises:
+        TrainingError: No epoch reached a finite validation loss (the run diverged).
     """
     torch.set_num_threads(config.num_threads)
     generator = torch.Generator().manual_seed(config.seed)
@@ -276,6 +282,9 @@ def train(
         for group in optimizer.param_groups:
             group["lr"] = learning_rate(config, epoch)
         train_loss = _train_epoch(model, optimizer, train_data, config, rng)
+        if not math.isfinite(train_loss):  # the weights are NaN/inf now and stay so
+            _stop_diverged(config, epoch, train_loss, best_epoch)
+            break
         val_loss = validation_loss(model, val_data, config.batch_size, config.mean_ade_weight)
         if val_loss < best_val:
             best_val, best_epoch = val_loss, epoch
@@ -313,12 +322,34 @@ def train(
     seconds = time.perf_counter() - began
     if writer is not None:
         writer.close()
+    if best_epoch < 0 and history:
+        raise TrainingError(
+            f"training gave no finite validation loss in {len(history)} epochs (last "
+            f"{history[-1]['val_loss']}); no weights were kept"
+        )
     best = SocialSTGCNN(config.network)
     best.load_state_dict(best_state)
     best.eval()
     if out_dir is not None:
         write_weights(Path(out_dir) / WEIGHTS_FILE, best, config.graph)
     return TrainResult(best, best_val, best_epoch, history, seconds, start)
+
+
+def _stop_diverged(config: TrainConfig, epoch: int, train_loss: float, best_epoch: int) -> None:
+    """Raise if nothing usable was kept before the loss diverged at ``epoch``; else warn.
+
+    Raises:
+        TrainingError: No earlier epoch reached a finite validation loss.
+    """
+    where = (
+        f"the training loss became {train_loss} in epoch {epoch} (train.lr = {config.lr}, "
+        f"train.mean_ade_weight = {config.mean_ade_weight})"
+    )
+    if best_epoch < 0:
+        raise TrainingError(f"training diverged: {where}; no weights were kept")
+    warnings.warn(
+        f"training stopped: {where}; keeping the weights of epoch {best_epoch}", stacklevel=3
+    )
 
 
 def _progress(epochs: range, enabled: bool, config: TrainConfig) -> Any:

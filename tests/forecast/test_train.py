@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from crowdnav_geo.errors import CheckpointError, ConfigError
+from crowdnav_geo.errors import CheckpointError, ConfigError, TrainingError
 from crowdnav_geo.forecast.checkpoint import read_weights
 from crowdnav_geo.forecast.train import STATE_FILE, WEIGHTS_FILE, TrainConfig, learning_rate, train
 from tests.forecast.synthetic import synthetic_windows
@@ -82,3 +82,26 @@ def test_tensorboard_logs_are_written(tmp_path: Path) -> None:
     train(tiny(), TRAIN, VAL, progress=False, tensorboard_dir=tmp_path / "tb")
     events = list((tmp_path / "tb").rglob("events.out.tfevents.*"))
     assert events and events[0].stat().st_size > 0
+
+
+def test_a_diverging_run_raises_instead_of_keeping_its_initial_weights(tmp_path: Path) -> None:
+    with pytest.raises(TrainingError, match=r"diverged.*lr = 1e\+30"):
+        train(tiny(lr=1e30), TRAIN, VAL, out_dir=tmp_path, progress=False)
+    assert not (tmp_path / WEIGHTS_FILE).exists()
+
+
+def test_a_loss_that_diverges_later_keeps_the_best_weights(monkeypatch: pytest.MonkeyPatch) -> None:
+    from crowdnav_geo.forecast import train as train_module
+
+    real = train_module._train_epoch
+    calls = []
+
+    def diverge_in_epoch_2(*args: object) -> float:
+        calls.append(1)
+        loss = real(*args)  # type: ignore[arg-type]
+        return float("nan") if len(calls) == 2 else loss
+
+    monkeypatch.setattr(train_module, "_train_epoch", diverge_in_epoch_2)
+    with pytest.warns(UserWarning, match="keeping the weights of epoch 0"):
+        result = train(tiny(), TRAIN, VAL, progress=False)
+    assert result.best_epoch == 0 and len(result.history) == 1  # stopped at once
