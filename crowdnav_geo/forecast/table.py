@@ -196,6 +196,7 @@ ROWS: tuple[TableRow, ...] = (
         "view_thresh",
         "exp",
         paper=_paper((0.80, 1.40), (0.47, 0.77), (0.45, 0.82), (0.32, 0.53), (0.27, 0.45)),
+        seeds=5,  # level with the best paper-graph rows over seeds 0-2 (0.451/0.770)
     ),
     TableRow(
         "G3 approach (text), K2",
@@ -221,6 +222,7 @@ ROWS: tuple[TableRow, ...] = (
         "inverse",
         "positions",
         paper=_paper((0.64, 1.09), (0.41, 0.63), (0.45, 0.85), (0.35, 0.59), (0.30, 0.50)),
+        seeds=5,  # level with the best paper-graph rows over seeds 0-2 (0.451/0.768)
     ),
     TableRow("Constant velocity", forecaster="constant_velocity"),
     TableRow("Linear (least squares)", forecaster="linear"),
@@ -287,7 +289,7 @@ ROWS: tuple[TableRow, ...] = (
         "inverse",
         train_overrides=_loop_variant(rotation_augment=True),
         tag="loop1-rot",
-        seeds=5,  # our best row (seeds 0-4: 0.397/0.749; on complete 0.403/0.755)
+        seeds=5,  # our best ADE (seeds 0-4: 0.397/0.749; on complete 0.403/0.755)
     ),
     TableRow(
         "Ours: residual from CV (NLL only) + rotation augmentation, complete, K1",
@@ -309,7 +311,7 @@ ROWS: tuple[TableRow, ...] = (
         "inverse",
         train_overrides={"mean_ade_weight": 3.0, "rotation_augment": True},
         tag="ade3-rot",
-        seeds=5,
+        seeds=5,  # our best FDE (seeds 0-4: 0.428/0.652); weight 10 diverged in 6 of 10 runs
     ),
 )
 
