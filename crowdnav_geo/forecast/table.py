@@ -299,6 +299,17 @@ ROWS: tuple[TableRow, ...] = (
         tag="rescv-rot",
     ),
     TableRow(
+        "Ours: residual from CV, NLL + 3.0 x mean ADE + rotation augmentation, complete, K1",
+        "complete",
+        "inverse",
+        train_overrides={
+            "network": {"residual_cv": True},
+            "mean_ade_weight": 3.0,
+            "rotation_augment": True,
+        },
+        tag="loop3-rot",
+    ),
+    TableRow(
         "Ours: NLL + 1.0 x mean ADE + rotation augmentation (no residual), complete, K1",
         "complete",
         "inverse",
