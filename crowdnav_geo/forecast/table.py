@@ -132,6 +132,14 @@ PAPER_STATED_AVERAGE: dict[str, Pair] = {
 SCALE_HALF_WIDTH = 0.2
 
 
+def _mean_ade_rotation(weight: float, residual: bool = False) -> dict[str, Any]:
+    """Train overrides: NLL + ``weight`` x mean ADE with rotation, optionally residual from CV."""
+    overrides: dict[str, Any] = {"mean_ade_weight": weight, "rotation_augment": True}
+    if residual:
+        overrides["network"] = {"residual_cv": True}
+    return overrides
+
+
 def _loop_variant(**augmentation: Any) -> dict[str, Any]:
     """Train overrides of the loop variant (residual from CV, NLL + 1.0 x mean ADE), plus more."""
     return {"network": {"residual_cv": True}, "mean_ade_weight": 1.0, **augmentation}
@@ -302,25 +310,21 @@ ROWS: tuple[TableRow, ...] = (
         "Ours: residual from CV, NLL + 3.0 x mean ADE + rotation augmentation, complete, K1",
         "complete",
         "inverse",
-        train_overrides={
-            "network": {"residual_cv": True},
-            "mean_ade_weight": 3.0,
-            "rotation_augment": True,
-        },
+        train_overrides=_mean_ade_rotation(3.0, residual=True),
         tag="loop3-rot",
     ),
     TableRow(
         "Ours: NLL + 1.0 x mean ADE + rotation augmentation (no residual), complete, K1",
         "complete",
         "inverse",
-        train_overrides={"mean_ade_weight": 1.0, "rotation_augment": True},
+        train_overrides=_mean_ade_rotation(1.0),
         tag="ade-rot",
     ),
     TableRow(
         "Ours: NLL + 3.0 x mean ADE + rotation augmentation (no residual), complete, K1",
         "complete",
         "inverse",
-        train_overrides={"mean_ade_weight": 3.0, "rotation_augment": True},
+        train_overrides=_mean_ade_rotation(3.0),
         tag="ade3-rot",
         seeds=5,  # our best FDE (seeds 0-4: 0.428/0.652); weight 10 diverged in 6 of 10 runs
     ),

@@ -276,6 +276,7 @@ def train(
         else min(config.epochs, start + stop_after_epochs)
     )
     bar = _progress(range(start, end), progress, config)
+    diverged = ""
     began = time.perf_counter()
     for epoch in bar:
         epoch_began = time.perf_counter()
@@ -283,7 +284,7 @@ def train(
             group["lr"] = learning_rate(config, epoch)
         train_loss = _train_epoch(model, optimizer, train_data, config, rng)
         if not math.isfinite(train_loss):  # the weights are NaN/inf now and stay so
-            _stop_diverged(config, epoch, train_loss, best_epoch)
+            diverged = f"the training loss became {train_loss} in epoch {epoch}"
             break
         val_loss = validation_loss(model, val_data, config.batch_size, config.mean_ade_weight)
         if val_loss < best_val:
@@ -322,10 +323,14 @@ def train(
     seconds = time.perf_counter() - began
     if writer is not None:
         writer.close()
-    if best_epoch < 0 and history:
-        raise TrainingError(
-            f"training gave no finite validation loss in {len(history)} epochs (last "
-            f"{history[-1]['val_loss']}); no weights were kept"
+    settings = f"train.lr = {config.lr}, train.mean_ade_weight = {config.mean_ade_weight}"
+    if best_epoch < 0 and (diverged or history):
+        cause = diverged or f"no finite validation loss in {len(history)} epochs"
+        raise TrainingError(f"training diverged: {cause} ({settings}); no weights were kept")
+    if diverged:
+        warnings.warn(
+            f"training stopped: {diverged} ({settings}); keeping the weights of epoch {best_epoch}",
+            stacklevel=2,
         )
     best = SocialSTGCNN(config.network)
     best.load_state_dict(best_state)
@@ -333,23 +338,6 @@ def train(
     if out_dir is not None:
         write_weights(Path(out_dir) / WEIGHTS_FILE, best, config.graph)
     return TrainResult(best, best_val, best_epoch, history, seconds, start)
-
-
-def _stop_diverged(config: TrainConfig, epoch: int, train_loss: float, best_epoch: int) -> None:
-    """Raise if nothing usable was kept before the loss diverged at ``epoch``; else warn.
-
-    Raises:
-        TrainingError: No earlier epoch reached a finite validation loss.
-    """
-    where = (
-        f"the training loss became {train_loss} in epoch {epoch} (train.lr = {config.lr}, "
-        f"train.mean_ade_weight = {config.mean_ade_weight})"
-    )
-    if best_epoch < 0:
-        raise TrainingError(f"training diverged: {where}; no weights were kept")
-    warnings.warn(
-        f"training stopped: {where}; keeping the weights of epoch {best_epoch}", stacklevel=3
-    )
 
 
 def _progress(epochs: range, enabled: bool, config: TrainConfig) -> Any:

@@ -105,3 +105,11 @@ def test_a_loss_that_diverges_later_keeps_the_best_weights(monkeypatch: pytest.M
     with pytest.warns(UserWarning, match="keeping the weights of epoch 0"):
         result = train(tiny(), TRAIN, VAL, progress=False)
     assert result.best_epoch == 0 and len(result.history) == 1  # stopped at once
+
+
+def test_a_validation_loss_that_is_never_finite_raises(monkeypatch: pytest.MonkeyPatch) -> None:
+    from crowdnav_geo.forecast import train as train_module
+
+    monkeypatch.setattr(train_module, "validation_loss", lambda *args: float("nan"))
+    with pytest.raises(TrainingError, match="no finite validation loss in 3 epochs"):
+        train(tiny(), TRAIN, VAL, progress=False)
