@@ -63,6 +63,13 @@ def add_parser(subparsers: Any) -> None:
         help="the loop variant: predict the residual from constant velocity",
     )
     train.add_argument(
+        "--cv-fraction",
+        type=float,
+        default=1.0,
+        help="with --residual-cv: the share of constant velocity the residual is added to, in "
+        "(0, 1]",
+    )
+    train.add_argument(
         "--mean-ade-weight",
         type=float,
         default=0.0,
@@ -186,6 +193,12 @@ def _train(args: argparse.Namespace) -> int:
     from crowdnav_geo.forecast.network import NetworkConfig
     from crowdnav_geo.forecast.train import TrainConfig, train
 
+    if args.cv_fraction != 1.0 and not args.residual_cv:
+        raise ConfigError("--cv-fraction needs --residual-cv")
+    try:
+        network = NetworkConfig(residual_cv=args.residual_cv, cv_fraction=args.cv_fraction)
+    except ValueError as error:
+        raise ConfigError(f"--cv-fraction: {error}") from error
     config = TrainConfig(
         scene=args.source or args.scene,
         epochs=args.epochs,
@@ -195,7 +208,7 @@ def _train(args: argparse.Namespace) -> int:
         rotation_augment=args.rotate,
         mean_ade_weight=args.mean_ade_weight,
         graph=GraphConfig(graph=args.graph, kernel=args.kernel, kernel_on=args.kernel_on),
-        network=NetworkConfig(residual_cv=args.residual_cv),
+        network=network,
     )
     if args.config:
         config = apply_overrides(config, _json_arg("--config", args.config), where="--config")

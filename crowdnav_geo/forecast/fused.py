@@ -80,6 +80,7 @@ class FusedSTGCNN:
             self.out_weight, self.out_bias = out.weight.detach().clone(), out.bias.detach().clone()
         self.permute = model.config.reshape == "permute"
         self.residual_cv = model.config.residual_cv
+        self.cv_fraction = model.config.cv_fraction
 
     def _swap(self, x: Tensor) -> Tensor:
         n, a, b, v = x.shape
@@ -119,4 +120,6 @@ class FusedSTGCNN:
         if valid is not None:
             x = x * valid
         raw = self._swap(x)
-        return add_constant_velocity(raw, nodes) if self.residual_cv else raw
+        if not self.residual_cv:
+            return raw
+        return add_constant_velocity(raw, nodes, self.cv_fraction)

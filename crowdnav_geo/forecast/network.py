@@ -51,6 +51,9 @@ class NetworkConfig:
             each pedestrian's last observed displacement (constant velocity), so an untrained
             or uninformed network already forecasts constant velocity. False is the paper's
             network exactly.
+        cv_fraction: With ``residual_cv``, the fraction of the last observed displacement that
+            the residual is added to (1.0: constant velocity; 0.5: half of it, so the network
+            supplies the other half from what it learned). Must lie in (0, 1].
     """
 
     obs_len: int = 8
@@ -62,8 +65,11 @@ class NetworkConfig:
     reshape: Reshape = "view"
     batch_stats: BatchStats = "window"
     residual_cv: bool = False
+    cv_fraction: float = 1.0
 
     def __post_init__(self) -> None:
+        if not 0.0 < self.cv_fraction <= 1.0:
+            raise ValueError(f"cv_fraction must lie in (0, 1], got {self.cv_fraction!r}")
         if self.reshape not in ("view", "permute"):
             raise ValueError(f"reshape must be 'view' or 'permute', got {self.reshape!r}")
         if self.temporal_kernel % 2 != 1:
@@ -170,20 +176,24 @@ class SocialSTGCNN(nn.Module):
             x = (act(conv(x)) + x) * valid
         x = self.tpcnn_ouput(x) * valid
         raw = self._swap(x)
-        return add_constant_velocity(raw, nodes) if self.config.residual_cv else raw
+        if not self.config.residual_cv:
+            return raw
+        return add_constant_velocity(raw, nodes, self.config.cv_fraction)
 
 
-def add_constant_velocity(raw: Tensor, nodes: Tensor) -> Tensor:
-    """Add each pedestrian's last observed displacement to the predicted step means.
+def add_constant_velocity(raw: Tensor, nodes: Tensor, fraction: float = 1.0) -> Tensor:
+    """Add (a fraction of) each pedestrian's last observed displacement to the step means.
 
     Args:
         raw: [N, 5, T_pred, V] network output (mu_x, mu_y first).
         nodes: [N, 2, T_obs, V] observed displacements [m]; padding is zero, so it stays zero.
+        fraction: Share of the last displacement added (1.0: all of it).
 
     Returns:
-        [N, 5, T_pred, V] with ``mu += nodes[:, :, -1]`` at every predicted step.
+        [N, 5, T_pred, V] with ``mu += fraction * nodes[:, :, -1]`` at every predicted step.
     """
-    return torch.cat([raw[:, :2] + nodes[:, :, -1:, :], raw[:, 2:]], dim=1)
+    last = nodes[:, :, -1:, :] if fraction == 1.0 else fraction * nodes[:, :, -1:, :]
+    return torch.cat([raw[:, :2] + last, raw[:, 2:]], dim=1)
 
 
 @torch.no_grad()

@@ -132,17 +132,35 @@ PAPER_STATED_AVERAGE: dict[str, Pair] = {
 SCALE_HALF_WIDTH = 0.2
 
 
-def _mean_ade_rotation(weight: float, residual: bool = False) -> dict[str, Any]:
-    """Train overrides: NLL + ``weight`` x mean ADE with rotation, optionally residual from CV."""
+def _mean_ade_rotation(
+    weight: float, residual: bool = False, cv_fraction: float = 1.0
+) -> dict[str, Any]:
+    """Train overrides: NLL + ``weight`` x mean ADE with rotation, optionally residual from CV.
+
+    Args:
+        weight: The mean-ADE term's weight [nats per m].
+        residual: Predict the residual from (a fraction of) constant velocity.
+        cv_fraction: That fraction (with ``residual``).
+    """
     overrides: dict[str, Any] = {"mean_ade_weight": weight, "rotation_augment": True}
     if residual:
         overrides["network"] = {"residual_cv": True}
+        if cv_fraction != 1.0:
+            overrides["network"]["cv_fraction"] = cv_fraction
     return overrides
 
 
-def _loop_variant(**augmentation: Any) -> dict[str, Any]:
-    """Train overrides of the loop variant (residual from CV, NLL + 1.0 x mean ADE), plus more."""
-    return {"network": {"residual_cv": True}, "mean_ade_weight": 1.0, **augmentation}
+def _loop_variant(cv_fraction: float = 1.0, **augmentation: Any) -> dict[str, Any]:
+    """Train overrides of the loop variant (residual from CV, NLL + 1.0 x mean ADE), plus more.
+
+    Args:
+        cv_fraction: Share of constant velocity the residual is added to (1.0: the loop variant).
+        **augmentation: More :class:`~crowdnav_geo.forecast.train.TrainConfig` overrides.
+    """
+    network: dict[str, Any] = {"residual_cv": True}
+    if cv_fraction != 1.0:
+        network["cv_fraction"] = cv_fraction
+    return {"network": network, "mean_ade_weight": 1.0, **augmentation}
 
 
 ROWS: tuple[TableRow, ...] = (
@@ -298,6 +316,21 @@ ROWS: tuple[TableRow, ...] = (
         train_overrides=_loop_variant(rotation_augment=True),
         tag="loop1-rot",
         seeds=5,  # our best ADE (seeds 0-4: 0.397/0.749; on complete 0.403/0.755)
+    ),
+    TableRow(
+        "Ours: loop variant from half of CV + rotation augmentation, complete, K1",
+        "complete",
+        "inverse",
+        train_overrides=_loop_variant(cv_fraction=0.5, rotation_augment=True),
+        tag="loop1-half-rot",
+    ),
+    TableRow(
+        "Ours: residual from half of CV, NLL + 3.0 x mean ADE + rotation augmentation, "
+        "complete, K1",
+        "complete",
+        "inverse",
+        train_overrides=_mean_ade_rotation(3.0, residual=True, cv_fraction=0.5),
+        tag="loop3-half-rot",
     ),
     TableRow(
         "Ours: residual from CV (NLL only) + rotation augmentation, complete, K1",

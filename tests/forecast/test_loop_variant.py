@@ -39,6 +39,21 @@ def test_untrained_residual_network_forecasts_constant_velocity() -> None:
     np.testing.assert_allclose(ours.mean, cv.mean, atol=1e-5)
 
 
+def test_untrained_half_cv_network_forecasts_half_the_velocity() -> None:
+    model = _zero_output(SocialSTGCNN(NetworkConfig(residual_cv=True, cv_fraction=0.5)))
+    history = _walkers(np.random.default_rng(2))
+    mean = GNNForecaster.from_model(model, GraphConfig()).predict(history).mean
+    half_step = 0.5 * (history[-1] - history[-2])
+    expected = history[-1] + np.arange(1, 13)[:, None, None] * half_step
+    np.testing.assert_allclose(mean, expected, atol=1e-5)
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.5, 1.5, float("nan")])
+def test_cv_fraction_is_validated(bad: float) -> None:
+    with pytest.raises(ValueError, match="cv_fraction"):
+        NetworkConfig(residual_cv=True, cv_fraction=bad)
+
+
 def test_paper_network_is_unchanged_by_the_option() -> None:
     history = _walkers(np.random.default_rng(1))
     model = _zero_output(SocialSTGCNN(NetworkConfig()))
@@ -47,9 +62,11 @@ def test_paper_network_is_unchanged_by_the_option() -> None:
     np.testing.assert_allclose(mean, np.broadcast_to(history[-1], mean.shape), atol=1e-5)
 
 
-def test_fused_residual_network_equals_the_module() -> None:
+@pytest.mark.parametrize("fraction", [1.0, 0.5])
+def test_fused_residual_network_equals_the_module(fraction: float) -> None:
     generator = torch.Generator().manual_seed(3)
-    model = SocialSTGCNN(NetworkConfig(residual_cv=True), generator).eval()
+    config = NetworkConfig(residual_cv=True, cv_fraction=fraction)
+    model = SocialSTGCNN(config, generator).eval()
     nodes = torch.randn(2, 2, 8, 5, generator=generator) * 0.3
     adjacency = torch.rand(2, 8, 5, 5, generator=generator)
     mask = torch.tensor([[True] * 5, [True, True, True, False, False]])
