@@ -323,6 +323,14 @@ ROWS: tuple[TableRow, ...] = (
         "inverse",
         train_overrides=_loop_variant(cv_fraction=0.5, rotation_augment=True),
         tag="loop1-half-rot",
+        seeds=5,  # level with our best ADE over seeds 0-2 (0.397/0.701); seeds 0-4: 0.401/0.709
+    ),
+    TableRow(
+        "Ours: loop variant from half of CV + rotation augmentation, G1 view, K1",
+        "view",
+        "inverse",
+        train_overrides=_loop_variant(cv_fraction=0.5, rotation_augment=True),
+        tag="loop1-half-rot",
     ),
     TableRow(
         "Ours: residual from half of CV, NLL + 3.0 x mean ADE + rotation augmentation, "
