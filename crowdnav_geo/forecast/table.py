@@ -331,6 +331,7 @@ ROWS: tuple[TableRow, ...] = (
         "inverse",
         train_overrides=_loop_variant(cv_fraction=0.5, rotation_augment=True),
         tag="loop1-half-rot",
+        seeds=5,  # level with our best rows over seeds 0-2 (0.384/0.678)
     ),
     TableRow(
         "Ours: residual from half of CV, NLL + 3.0 x mean ADE + rotation augmentation, "

@@ -70,6 +70,9 @@ def test_train_overrides_reach_the_train_config() -> None:
     assert (config.scene, config.seed, config.epochs, config.num_threads) == ("hotel", 3, 7, 1)
     assert loop.key == "complete-inverse-loop"
     assert row_by_key("complete-inverse-rfs").train_config("eth", 0).scale_augment == 0.2
+    half = row_by_key("view-inverse-loop1-half-rot").train_config("zara1", 0)
+    assert half.network.residual_cv and half.network.cv_fraction == 0.5
+    assert half.rotation_augment and half.mean_ade_weight == 1.0 and half.graph.graph == "view"
     with pytest.raises(ConfigError, match="unknown key 'flipp'"):
         TableRow("bad", "complete", train_overrides={"flipp": True}, tag="b").train_config("eth", 0)
 
