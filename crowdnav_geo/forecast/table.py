@@ -315,7 +315,7 @@ ROWS: tuple[TableRow, ...] = (
         "inverse",
         train_overrides=_loop_variant(rotation_augment=True),
         tag="loop1-rot",
-        seeds=5,  # our best ADE (seeds 0-4: 0.397/0.749; on complete 0.403/0.755)
+        seeds=5,  # best ADE with all of CV (seeds 0-4: 0.397/0.749; on complete 0.403/0.755)
     ),
     TableRow(
         "Ours: loop variant from half of CV + rotation augmentation, complete, K1",
@@ -331,7 +331,7 @@ ROWS: tuple[TableRow, ...] = (
         "inverse",
         train_overrides=_loop_variant(cv_fraction=0.5, rotation_augment=True),
         tag="loop1-half-rot",
-        seeds=5,  # level with our best rows over seeds 0-2 (0.384/0.678)
+        seeds=5,  # the moonshot row (seeds 0-4: 0.385/0.679, every split past Social-STGCNN)
     ),
     TableRow(
         "Ours: residual from half of CV, NLL + 3.0 x mean ADE + rotation augmentation, "
