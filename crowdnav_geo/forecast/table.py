@@ -331,7 +331,7 @@ ROWS: tuple[TableRow, ...] = (
         "inverse",
         train_overrides=_loop_variant(cv_fraction=0.5, rotation_augment=True),
         tag="loop1-half-rot",
-        seeds=5,  # the moonshot row (seeds 0-4: 0.385/0.679, every split past Social-STGCNN)
+        seeds=5,  # seeds 0-4: 0.385/0.679 (the moonshot); seeds 5-9: 0.395/0.706 (not)
     ),
     TableRow(
         "Ours: residual from half of CV, NLL + 3.0 x mean ADE + rotation augmentation, "
