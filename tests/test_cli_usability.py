@@ -66,7 +66,7 @@ BAD_INPUT = [
     (["env", "eval", "--config", "no/such/file.toml"], "scenario file not found"),
     (["demo", "--episodes", "0"], "--episodes must be >= 1"),
     (["forecast", "train", "--config", "{bad", "--out", "unused"], "--config: not valid JSON"),
-    (["forecast", "train", "--cv-fraction", "0.5", "--out", "unused"], "needs --residual-cv"),
+    (["forecast", "train", "--cv-fraction", "0.5", "--out", "unused"], "needs residual_cv"),
     (
         ["forecast", "train", "--residual-cv", "--cv-fraction", "2", "--out", "unused"],
         "cv_fraction must lie in (0, 1]",

@@ -193,12 +193,10 @@ def _train(args: argparse.Namespace) -> int:
     from crowdnav_geo.forecast.network import NetworkConfig
     from crowdnav_geo.forecast.train import TrainConfig, train
 
-    if args.cv_fraction != 1.0 and not args.residual_cv:
-        raise ConfigError("--cv-fraction needs --residual-cv")
     try:
         network = NetworkConfig(residual_cv=args.residual_cv, cv_fraction=args.cv_fraction)
     except ValueError as error:
-        raise ConfigError(f"--cv-fraction: {error}") from error
+        raise ConfigError(f"--cv-fraction: {error} (--residual-cv turns it on)") from error
     config = TrainConfig(
         scene=args.source or args.scene,
         epochs=args.epochs,

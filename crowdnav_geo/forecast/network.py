@@ -70,6 +70,8 @@ class NetworkConfig:
     def __post_init__(self) -> None:
         if not 0.0 < self.cv_fraction <= 1.0:
             raise ValueError(f"cv_fraction must lie in (0, 1], got {self.cv_fraction!r}")
+        if self.cv_fraction != 1.0 and not self.residual_cv:
+            raise ValueError(f"cv_fraction {self.cv_fraction!r} needs residual_cv")
         if self.reshape not in ("view", "permute"):
             raise ValueError(f"reshape must be 'view' or 'permute', got {self.reshape!r}")
         if self.temporal_kernel % 2 != 1:
@@ -192,7 +194,9 @@ def add_constant_velocity(raw: Tensor, nodes: Tensor, fraction: float = 1.0) -> 
     Returns:
         [N, 5, T_pred, V] with ``mu += fraction * nodes[:, :, -1]`` at every predicted step.
     """
-    last = nodes[:, :, -1:, :] if fraction == 1.0 else fraction * nodes[:, :, -1:, :]
+    last = nodes[:, :, -1:, :]
+    if fraction != 1.0:  # (x 1.0 is exact, but one more op on every in-loop forecast)
+        last = fraction * last
     return torch.cat([raw[:, :2] + last, raw[:, 2:]], dim=1)
 
 

@@ -132,6 +132,16 @@ PAPER_STATED_AVERAGE: dict[str, Pair] = {
 SCALE_HALF_WIDTH = 0.2
 
 
+def _residual_network(cv_fraction: float = 1.0) -> dict[str, Any]:
+    """Network overrides: the residual from ``cv_fraction`` of constant velocity.
+
+    The default fraction is left out, so the older rows' configs stay as they were.
+    """
+    if cv_fraction == 1.0:
+        return {"residual_cv": True}
+    return {"residual_cv": True, "cv_fraction": cv_fraction}
+
+
 def _mean_ade_rotation(
     weight: float, residual: bool = False, cv_fraction: float = 1.0
 ) -> dict[str, Any]:
@@ -144,9 +154,7 @@ def _mean_ade_rotation(
     """
     overrides: dict[str, Any] = {"mean_ade_weight": weight, "rotation_augment": True}
     if residual:
-        overrides["network"] = {"residual_cv": True}
-        if cv_fraction != 1.0:
-            overrides["network"]["cv_fraction"] = cv_fraction
+        overrides["network"] = _residual_network(cv_fraction)
     return overrides
 
 
@@ -157,10 +165,7 @@ def _loop_variant(cv_fraction: float = 1.0, **augmentation: Any) -> dict[str, An
         cv_fraction: Share of constant velocity the residual is added to (1.0: the loop variant).
         **augmentation: More :class:`~crowdnav_geo.forecast.train.TrainConfig` overrides.
     """
-    network: dict[str, Any] = {"residual_cv": True}
-    if cv_fraction != 1.0:
-        network["cv_fraction"] = cv_fraction
-    return {"network": network, "mean_ade_weight": 1.0, **augmentation}
+    return {"network": _residual_network(cv_fraction), "mean_ade_weight": 1.0, **augmentation}
 
 
 ROWS: tuple[TableRow, ...] = (

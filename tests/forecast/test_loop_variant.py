@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 
+from crowdnav_geo.config import apply_overrides
 from crowdnav_geo.errors import CheckpointError, ConfigError
 from crowdnav_geo.forecast import make_forecaster
 from crowdnav_geo.forecast.fused import FusedSTGCNN
@@ -52,6 +53,13 @@ def test_untrained_half_cv_network_forecasts_half_the_velocity() -> None:
 def test_cv_fraction_is_validated(bad: float) -> None:
     with pytest.raises(ValueError, match="cv_fraction"):
         NetworkConfig(residual_cv=True, cv_fraction=bad)
+
+
+def test_cv_fraction_needs_the_residual() -> None:
+    with pytest.raises(ValueError, match="needs residual_cv"):
+        NetworkConfig(cv_fraction=0.5)
+    with pytest.raises(ConfigError, match="needs residual_cv"):
+        apply_overrides(TrainConfig(), {"network": {"cv_fraction": 0.5}}, where="--config")
 
 
 def test_paper_network_is_unchanged_by_the_option() -> None:
