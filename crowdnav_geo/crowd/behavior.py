@@ -409,42 +409,52 @@ class GoalSeekingBehavior(HumanBehavior):
     def _leave_and_return(self, state: AgentState, rng: np.random.Generator) -> None:
         positions, _ = state.humans
         present = self._present
+        # count_nonzero before any indexing: most steps nobody leaves and nobody is away
         if np.count_nonzero(self._passing):
             passing = np.flatnonzero(self._passing)  # (all present)
-            leaving = passing[self.scenario.outside(positions[passing])]
-            present[leaving] = False
-            self._passing[leaving] = False
-            self._left_at[leaving] = state.time
-            self.desired_speeds[leaving] = 0.0
-            self.goals[leaving] = self._parked[leaving]
+            outside = self.scenario.outside(positions[passing])
+            if np.count_nonzero(outside):
+                leaving = passing[outside]
+                present[leaving] = False
+                self._passing[leaving] = False
+                self._left_at[leaving] = state.time
+                self.desired_speeds[leaving] = 0.0
+                self.goals[leaving] = self._parked[leaving]
         if np.count_nonzero(present) == present.shape[0]:
             return
         away = ~present & (state.time - self._left_at >= self.config.frame_period - 1e-9)
-        if not away.any():
+        if not np.count_nonzero(away):
             return
-        index = np.flatnonzero(away)
+        self._reenter(np.flatnonzero(away), state, rng)
+
+    def _reenter(self, index: np.ndarray, state: AgentState, rng: np.random.Generator) -> None:
+        """Bring pedestrians ``index`` (away long enough) back in at entries clear of everyone.
+
+        One entry is drawn for each; one that would overlap someone (a robot, a present
+        pedestrian or one just brought in) stays away and tries again at the next step.
+        """
+        positions, _ = state.humans
+        present = self._present
         entries = self.scenario.entries(rng, len(index))
         assert entries is not None
-        starts = entries[0][:, 0] + 1j * entries[0][:, 1]
-        goals = entries[1][:, 0] + 1j * entries[1][:, 1]
+        starts = (entries[0][:, 0] + 1j * entries[0][:, 1]).tolist()
+        goals = (entries[1][:, 0] + 1j * entries[1][:, 1]).tolist()
         cfg = self.config
-        others = np.concatenate([state.positions[: state.num_robots], positions[present]])
-        room = np.concatenate(
-            [
-                np.full(state.num_robots, cfg.robot_radius),
-                np.full(int(present.sum()), cfg.human_radius),
-            ]
-        )
-        room += cfg.human_radius + cfg.spawn_clearance
-        for k, i in enumerate(index):
-            if len(others) and (np.abs(others - starts[k]) < room).any():
+        # Python complex numbers and floats: at a few pedestrians cheaper than numpy; abs() of a
+        # complex is the same hypot as np.abs, so the test is the same to the last bit.
+        margin = cfg.human_radius + cfg.spawn_clearance
+        others = state.positions[: state.num_robots].tolist() + positions[present].tolist()
+        room = [cfg.robot_radius + margin] * state.num_robots
+        room += [cfg.human_radius + margin] * (len(others) - state.num_robots)
+        for start, goal, i in zip(starts, goals, index.tolist(), strict=True):
+            if any(abs(other - start) < gap for other, gap in zip(others, room, strict=True)):
                 continue  # blocked: try another entry at the next step
             present[i] = True
-            self._entry[i] = self._origins[i] = starts[k]
-            self.goals[i] = goals[k]
+            self._entry[i] = self._origins[i] = start
+            self.goals[i] = goal
             self.desired_speeds[i] = self.preferred_speeds[i]
-            others = np.append(others, starts[k])
-            room = np.append(room, 2 * cfg.human_radius + cfg.spawn_clearance)
+            others.append(start)
+            room.append(2 * cfg.human_radius + cfg.spawn_clearance)
 
     def _new_goals(
         self,

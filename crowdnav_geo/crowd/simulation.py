@@ -300,13 +300,14 @@ class CrowdSimulation:
             changed_out = np.flatnonzero(~present)
             changed_in = np.zeros(0, dtype=np.int64)
         else:
-            changed_out = np.flatnonzero(previous & ~present)
-            changed_in = np.flatnonzero(~previous & present)
+            changed_out = np.flatnonzero(previous > present)  # was present, is not (bools)
+            changed_in = np.flatnonzero(present > previous)
         if len(changed_out):
-            world.teleport(r + changed_out, _xy(self._behavior.parked_positions()[changed_out]))
+            parked = self._behavior.parked_positions()[changed_out]  # a fresh complex array
+            world.teleport(r + changed_out, parked.view(np.float64).reshape(-1, 2))
         if len(changed_in):
             entry = self._behavior.kinematic_positions(world.time)[changed_in]
-            world.teleport(r + changed_in, _xy(entry))
+            world.teleport(r + changed_in, entry.view(np.float64).reshape(-1, 2))
 
     def _update_presence(self) -> None:
         """Apply entries and exits at the current time (behaviours with ``changes_presence``)."""
@@ -424,7 +425,7 @@ class CrowdSimulation:
                 if self._next_frame <= world.time + _TIME_EPS_S:
                     self._record_frames(previous, world.time - h, world.time)
         # NaN/inf in a velocity reaches the positions within a sub-step, so positions suffice.
-        if not math.isfinite(abs(self._positions.sum())):
+        if not math.isfinite(abs(np.add.reduce(self._positions))):  # np.sum, minus its wrappers
             self._raise_non_finite()
         self._cache.clear()
         collisions = world.pop_collisions()

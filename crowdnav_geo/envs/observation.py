@@ -180,7 +180,7 @@ def nearest_humans(state: CrowdState, k: int) -> np.ndarray:
     if clearance.shape[0] == 0:
         return np.zeros(0, dtype=np.int64)
     # absent humans have clearance inf, so they sort after every present one
-    return np.argsort(clearance, kind="stable")[: min(k, np.count_nonzero(state.human_present))]
+    return clearance.argsort(kind="stable")[: min(k, np.count_nonzero(state.human_present))]
 
 
 def unflatten(observation: Observation) -> Observation:

@@ -340,11 +340,10 @@ class World:
 
     def teleport(self, rows: np.ndarray, positions: np.ndarray) -> None:
         """Place agents at ``positions [n, 2]`` m with zero velocity (entering, leaving)."""
-        for row, (x, y) in zip(
-            np.asarray(rows).reshape(-1), np.asarray(positions).reshape(-1, 2), strict=True
-        ):
-            body = self._bodies[int(row)]
-            body.position = (float(x), float(y))
+        points = np.asarray(positions, dtype=np.float64).reshape(-1, 2).tolist()
+        for row, point in zip(np.asarray(rows).reshape(-1).tolist(), points, strict=True):
+            body = self._bodies[row]
+            body.position = point
             body.velocity = (0.0, 0.0)
             self.space.reindex_shapes_for_body(body)
 
