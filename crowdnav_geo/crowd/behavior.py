@@ -124,6 +124,15 @@ class HumanBehavior(ABC):
         state = AgentState(time, positions, velocities, num_robots)
         out[:] = (self.target_velocities(state, horizon) - velocities[num_robots:]) * force_scale
 
+    def force_kernel_args(self, horizon: float, force_scale: float) -> tuple[Any, ...] | None:
+        """The compiled social-force kernel's arguments for :meth:`write_forces`, if it uses it.
+
+        With them the simulation runs consecutive sub-steps in one compiled call
+        (:mod:`~crowdnav_geo.sim.substeps_numba`); None (the default): it calls
+        :meth:`write_forces` from Python.
+        """
+        return None
+
     def kinematic_positions(self, time: float) -> np.ndarray:
         """Where kinematic pedestrians are at ``time`` [s], complex ``[H]`` m (others: anything)."""
         return np.zeros(self.num_humans, dtype=np.complex128)
@@ -512,6 +521,26 @@ class SocialForceBehavior(GoalSeekingBehavior):
             self._all,
             self._sources,
             horizon,
+        )
+
+    def force_kernel_args(self, horizon: float, force_scale: float) -> tuple[Any, ...] | None:
+        """What :meth:`write_forces` hands the compiled kernel besides the agents' state.
+
+        None where the forces need Python on every evaluation: the numpy backend, or steering
+        targets that depend on where the pedestrians are (corridors, doorways).
+        """
+        if self.crowd.model.kernel is None or not self._plain_targets:
+            return None
+        stops = not self.config.new_goal_on_arrival
+        return self.crowd.model.kernel_args(
+            self.goals,
+            self.desired_speeds,
+            self.max_speeds,
+            self.crowd.strength,
+            horizon,
+            force_scale,
+            self.goals if stops else None,
+            1.0 / ARRIVAL_SLOWDOWN_M if stops else 0.0,
         )
 
     def write_forces(

@@ -30,6 +30,7 @@ from crowdnav_geo.crowd.layout import ScenarioLayout, validate_layout
 from crowdnav_geo.crowd.scenarios import Scenario, make_scenario
 from crowdnav_geo.errors import ConfigError, SimulationError
 from crowdnav_geo.sim.history import HistoryBuffer
+from crowdnav_geo.sim.substeps_numba import load_substeps_kernel
 from crowdnav_geo.sim.world import AgentKind, Collision, World, safe_substep_distance
 
 #: [m] a move longer than this within one physics sub-step is a teleport, not a walk
@@ -397,33 +398,41 @@ class CrowdSimulation:
         forces, human_forces = self._forces, self._forces[r:]
         force_scale = cfg.human_mass / horizon
         check_presence = behavior.changes_presence
-        for _ in range(cfg.force_updates):
-            behavior.write_forces(
-                world.time, self._positions, self._velocities, r, horizon, force_scale, human_forces
+        done = 0
+        force_args = None if any_kinematic else behavior.force_kernel_args(horizon, force_scale)
+        kernel = None if force_args is None else load_substeps_kernel()
+        if kernel is not None and force_args is not None:
+            done, check_presence = self._compiled_substeps(
+                kernel, command, force_args, substeps, check_presence
             )
-            if any_kinematic:
-                human_forces[kinematic] = 0.0
-            for _ in range(substeps):
-                velocities = self._velocities
-                velocities[:r] = command
+        for k in range(done, cfg.force_updates * substeps):
+            if k % substeps == 0:
+                behavior.write_forces(
+                    world.time, self._positions, self._velocities, r, horizon, force_scale,
+                    human_forces,
+                )  # fmt: skip
                 if any_kinematic:
-                    ahead = behavior.kinematic_positions(world.time + h)
-                    humans = velocities[r:]
-                    # Only those present now and after the sub-step walk to their recorded
-                    # position; one entering or leaving stands still and is teleported after the
-                    # sub-step (walking in from its parking place would be a 1e5 m/s body that
-                    # throws whatever it touches across the scene).
-                    walking = kinematic & self._present & behavior.present(world.time + h)
-                    humans[kinematic] = 0.0
-                    humans[walking] = (ahead[walking] - self._positions[r:][walking]) / h
-                previous = self._positions
-                self._positions, self._velocities = world.advance(velocities, forces)
-                if check_presence:
-                    self._update_presence()
-                    # entries and exits made by update are applied after the first sub-step
-                    check_presence = behavior.presence_follows_time
-                if self._next_frame <= world.time + _TIME_EPS_S:
-                    self._record_frames(previous, world.time - h, world.time)
+                    human_forces[kinematic] = 0.0
+            velocities = self._velocities
+            velocities[:r] = command
+            if any_kinematic:
+                ahead = behavior.kinematic_positions(world.time + h)
+                humans = velocities[r:]
+                # Only those present now and after the sub-step walk to their recorded
+                # position; one entering or leaving stands still and is teleported after the
+                # sub-step (walking in from its parking place would be a 1e5 m/s body that
+                # throws whatever it touches across the scene).
+                walking = kinematic & self._present & behavior.present(world.time + h)
+                humans[kinematic] = 0.0
+                humans[walking] = (ahead[walking] - self._positions[r:][walking]) / h
+            previous = self._positions
+            self._positions, self._velocities = world.advance(velocities, forces)
+            if check_presence:
+                self._update_presence()
+                # entries and exits made by update are applied after the first sub-step
+                check_presence = behavior.presence_follows_time
+            if self._next_frame <= world.time + _TIME_EPS_S:
+                self._record_frames(previous, world.time - h, world.time)
         # NaN/inf in a velocity reaches the positions within a sub-step, so positions suffice.
         if not math.isfinite(abs(np.add.reduce(self._positions))):  # np.sum, minus its wrappers
             self._raise_non_finite()
@@ -433,6 +442,50 @@ class CrowdSimulation:
             origin = self._time_origin
             collisions = [dataclasses.replace(c, time=c.time - origin) for c in collisions]
         return collisions
+
+    def _compiled_substeps(
+        self,
+        kernel: Any,
+        command: np.ndarray,
+        force_args: tuple[Any, ...],
+        per_force: int,
+        check_presence: bool,
+    ) -> tuple[int, bool]:
+        """The step's sub-steps in compiled runs, stopping for presence and frames in Python.
+
+        The same sequence as the Python loop in :meth:`step`: presence is checked after the first
+        sub-step, and frames are recorded at the end of the sub-step in which they fall due.
+
+        Returns:
+            ``(sub-steps done, check_presence)``; fewer than all if the world could not run them
+            compiled, and the caller goes on in Python.
+        """
+        world = self._require_world()
+        behavior = self._behavior
+        total = self.config.force_updates * per_force
+        h = self.config.physics_dt
+        done = 0
+        while done < total:
+            count = 1 if check_presence else total - done
+            result = world.run_substeps(
+                kernel,
+                (self._positions, self._velocities),
+                command,
+                self._forces,
+                force_args,
+                (done, count, per_force),
+                self._next_frame,
+            )
+            if result is None:
+                break
+            ran, self._positions, self._velocities, previous = result
+            done += ran
+            if check_presence:
+                self._update_presence()
+                check_presence = behavior.presence_follows_time
+            if self._next_frame <= world.time + _TIME_EPS_S:
+                self._record_frames(previous, world.time - h, world.time)
+        return done, check_presence
 
     def _raise_non_finite(self) -> None:
         bad_rows = ~(np.isfinite(self._positions) & np.isfinite(self._velocities))

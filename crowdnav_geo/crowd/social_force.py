@@ -306,19 +306,40 @@ class SocialForceModel:
         assert self.kernel is not None
         if out is None:
             out = np.empty(len(positions), dtype=np.complex128)
+        rest = self.kernel_args(
+            targets, desired_speeds, max_speeds, source_strength, horizon, force_scale, goals,
+            arrival_inv,
+        )  # fmt: skip
+        self.kernel(positions, velocities, *rest[:4], sources, source_velocities, *rest[4:], out)
+        return out
+
+    def kernel_args(
+        self,
+        targets: np.ndarray,
+        desired_speeds: np.ndarray,
+        max_speeds: np.ndarray,
+        source_strength: np.ndarray,
+        horizon: float,
+        force_scale: float,
+        goals: np.ndarray | None,
+        arrival_inv: float,
+    ) -> tuple[np.ndarray, ...]:
+        """The compiled kernel's arguments other than the positions, velocities and ``out``.
+
+        In the kernel's order: ``targets, speeds, goals, max_speeds`` (the sources and their
+        velocities come next), then ``source_strength`` and the model's fixed arrays and
+        parameters, which record ``horizon``, ``force_scale`` and ``arrival_inv`` (arguments as
+        in :meth:`velocities_after`).
+        """
         params = self._params
         params[P_HORIZON] = horizon
         params[P_FORCE_SCALE] = force_scale
         params[P_ARRIVAL_INV] = arrival_inv
-        self.kernel(
-            positions,
-            velocities,
+        return (
             targets,
             desired_speeds,
             targets if goals is None else goals,
             max_speeds,
-            sources,
-            source_velocities,
             source_strength,
             self._contact,
             self._bodies,
@@ -326,10 +347,8 @@ class SocialForceModel:
             self.wall_start,
             self.wall_along,
             self.wall_len_sq,
-            self._params,
-            out,
+            params,
         )
-        return out
 
     def anticipation(
         self,

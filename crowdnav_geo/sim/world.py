@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any, Literal
@@ -34,6 +35,7 @@ import pymunk
 import pymunk.batch as pymunk_batch
 
 from crowdnav_geo.errors import ConfigError, SimulationError
+from crowdnav_geo.sim.substeps_numba import FRAME_DUE, TOO_FAST
 
 CollisionKind = Literal["robot-human", "robot-wall", "robot-robot", "human-human", "human-wall"]
 
@@ -44,6 +46,8 @@ COLLISION_SLOP_M = (
 OVERLAP_CORRECTION = (
     0.9  # fraction of an overlap pymunk removes per sub-step (default ~0.7 at 0.2 s)
 )
+#: [s] tolerance of "a history frame falls due at the end of this sub-step" (float times)
+_FRAME_EPS_S = 1e-9
 MAX_BODY_SPEED_MS = 15.0  # [m/s] dynamic bodies are slowed to this after every sub-step
 #: Attribute every shape of a world carries: ``(AgentKind, index among its kind)``.
 OWNER_ATTRIBUTE = "crowdgeo_owner"
@@ -114,7 +118,17 @@ class _CollisionRecorder:
 
     def __init__(self) -> None:
         self.collisions: list[Collision] = []
-        self.time_end = 0.0  # [s] end of the sub-step being stepped
+        # [s] end of the sub-step being stepped; an array, so that compiled sub-steps can set it
+        self.clock = np.zeros(1)
+
+    @property
+    def time_end(self) -> float:
+        """[s] End of the sub-step being stepped."""
+        return float(self.clock[0])
+
+    @time_end.setter
+    def time_end(self, value: float) -> None:
+        self.clock[0] = value
 
     def __call__(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
         shape_a, shape_b = arbiter.shapes
@@ -132,7 +146,7 @@ class _CollisionRecorder:
         _, index_b = getattr(shape_b, OWNER_ATTRIBUTE)
         if data in ("robot-robot", "human-human") and index_a > index_b:
             index_a, index_b = index_b, index_a
-        self.collisions.append(Collision(data, index_a, index_b, self.time_end))
+        self.collisions.append(Collision(data, index_a, index_b, float(self.clock[0])))
 
 
 class _BufferPool:
@@ -467,6 +481,94 @@ class World:
         self._limit_speeds(velocities)
         return native[:n, 0].copy(), velocities
 
+    def run_substeps(
+        self,
+        kernel: Callable[..., Any],
+        state: tuple[np.ndarray, np.ndarray],
+        command: np.ndarray,
+        forces: np.ndarray,
+        force_args: tuple[Any, ...],
+        steps: tuple[int, int, int],
+        next_frame: float,
+    ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray] | None:
+        """Up to ``count`` sub-steps in one compiled call (social-force crowds), or None.
+
+        The same sub-steps as :meth:`advance` with the force kernel run before every
+        ``per_force``-th, the robots driven at ``command``: see
+        :mod:`~crowdnav_geo.sim.substeps_numba`. It stops after the sub-step at whose end a
+        history frame at ``next_frame`` [s] falls due. None: this world cannot (bodies not in row
+        order, a body changed since the last step, no read yet); the caller loops in Python.
+
+        Args:
+            kernel: :func:`~crowdnav_geo.sim.substeps_numba.load_substeps_kernel`'s function.
+            state: complex ``[rows]`` positions [m] and velocities [m/s] now (not modified).
+            command: complex ``[R]`` m/s of the robots (rows ``[0, R)``).
+            forces: complex ``[rows]`` N; the force kernel writes the humans' rows.
+            force_args: The force kernel's arguments after ``sources``' (``force_kernel_args``).
+            steps: ``(first, count, per_force)``: index of the first sub-step within the
+                control step, how many to run, and sub-steps per force evaluation.
+            next_frame: [s] world time of the next history frame.
+
+        Returns:
+            ``(ran, positions, velocities, previous)``: sub-steps run, the state after them and
+            the positions before the last one (fresh arrays).
+        """
+        if self._order_dirty:
+            self._refresh_order()
+        io = self._io
+        if self._native_rows is not None or not io.fast or io._view is None:
+            return None
+        space = self.space
+        if space._bodies_to_check:
+            return None
+        first, count, per_force = steps
+        positions, velocities = state[0].copy(), state[1].copy()
+        previous = np.empty_like(positions)
+        ran = 0
+        while ran < count:
+            space._locked = True
+            try:
+                done, flags = kernel(
+                    io.pointers,
+                    io.write_head,
+                    io._write_count,
+                    self._write_array,
+                    io.read_head,
+                    io._view,
+                    positions,
+                    velocities,
+                    previous,
+                    command,
+                    forces,
+                    force_args,
+                    first + ran,
+                    count - ran,
+                    per_force,
+                    self._substeps,
+                    self.physics_dt,
+                    self._recorder.clock,
+                    next_frame,
+                    _FRAME_EPS_S,
+                    self._max_speed_sq,
+                )
+            finally:
+                space._locked = False
+            ran += done
+            self._substeps += done
+            self.time = self._substeps * self.physics_dt
+            if flags < 0:  # pymunk moved its read array: read through the public path
+                previous[:] = positions
+                native = io.read(self._read_buffer)
+                positions[:] = native[: self.num_rows, 0]
+                velocities[:] = native[: self.num_rows, 1]
+                self._limit_speeds(velocities)
+                flags = FRAME_DUE if next_frame <= self.time + _FRAME_EPS_S else 0
+            if flags & TOO_FAST:
+                self._limit_speeds(velocities)
+            if flags & FRAME_DUE:
+                break
+        return ran, positions, velocities, previous
+
     @property
     def masses(self) -> np.ndarray:
         """``[rows]`` kg."""
@@ -519,6 +621,17 @@ class _BatchIO:
             self._write_array = write._float_arr
             self._write_count = write._float_arr.num
             _ = (space._bodies_to_check, space._locked)
+            # For compiled sub-steps: the C functions' and data's addresses, and int32 views of
+            # the buffers' headers (num, max, then the array's address as two halves).
+            functions = (lib.cpSpaceStep, lib.cpSpaceEachBody)
+            targets = (space._space, self._set, self._write_data, self._get, self._read_data)
+            self.pointers = np.array(
+                [int(ffi.cast("uintptr_t", ffi.addressof(lib, f.__name__))) for f in functions]
+                + [int(ffi.cast("uintptr_t", target)) for target in targets],
+                dtype=np.uintp,
+            )
+            self.read_head = np.frombuffer(ffi.buffer(read._float_arr, 16), dtype=np.int32)
+            self.write_head = np.frombuffer(ffi.buffer(write._float_arr, 16), dtype=np.int32)
             self.fast = True
         except (ImportError, AttributeError):  # pragma: no cover - another pymunk build
             self.fast = False
