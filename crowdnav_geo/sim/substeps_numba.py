@@ -25,6 +25,11 @@ FRAME_DUE, TOO_FAST = 1, 2
 #: setter and its data, the batched getter and its data (addresses).
 STEP, EACH, SPACE, SET_FUNC, SET_DATA, GET_FUNC, GET_DATA = range(7)
 
+# The compiled force kernel and the two C calls; set by :func:`load_substeps_kernel`.
+_force: Any = None
+_call_step: Any = None
+_call_each: Any = None
+
 
 def _intrinsics() -> tuple[Any, Any]:
     """Numba intrinsics that call a C function given its address (an integer)."""
@@ -59,86 +64,89 @@ def _intrinsics() -> tuple[Any, Any]:
     return call_step, call_each
 
 
-def _make_kernel(force: Any, call_step: Any, call_each: Any) -> Callable[..., Any]:
-    """The sub-step loop, closing over the compiled force kernel and the two C calls."""
+def _substeps(
+    pointers: np.ndarray,
+    write_head: np.ndarray,
+    write_count: int,
+    write_rows: np.ndarray,
+    read_head: np.ndarray,
+    read_rows: np.ndarray,
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    previous: np.ndarray,
+    command: np.ndarray,
+    forces: np.ndarray,
+    force_args: tuple[Any, ...],
+    first: int,
+    count: int,
+    per_force: int,
+    done_before: int,
+    dt: float,
+    clock: np.ndarray,
+    next_frame: float,
+    eps: float,
+    max_speed_sq: float,
+) -> tuple[int, int]:
+    """Run up to ``count`` sub-steps; return ``(sub-steps run, flags)``.
 
-    def substeps(
-        pointers: np.ndarray,
-        write_head: np.ndarray,
-        write_count: int,
-        write_rows: np.ndarray,
-        read_head: np.ndarray,
-        read_rows: np.ndarray,
-        positions: np.ndarray,
-        velocities: np.ndarray,
-        previous: np.ndarray,
-        command: np.ndarray,
-        forces: np.ndarray,
-        force_args: tuple[Any, ...],
-        first: int,
-        count: int,
-        per_force: int,
-        done_before: int,
-        dt: float,
-        clock: np.ndarray,
-        next_frame: float,
-        eps: float,
-        max_speed_sq: float,
-    ) -> tuple[int, int]:
-        targets, speeds, goals, max_speeds, strength = force_args[:5]
-        contact, bodies, valid, wall_start, wall_along, wall_len_sq, params = force_args[5:]
-        n = positions.shape[0]
-        r = command.shape[0]
-        read_num = read_head[0]
-        for i in range(count):
-            if (first + i) % per_force == 0:
-                force(
-                    positions[r:],
-                    velocities[r:],
-                    targets,
-                    speeds,
-                    goals,
-                    max_speeds,
-                    positions,
-                    velocities,
-                    strength,
-                    contact,
-                    bodies,
-                    valid,
-                    wall_start,
-                    wall_along,
-                    wall_len_sq,
-                    params,
-                    forces[r:],
-                )
-            velocities[:r] = command
-            write_rows[:n, 0] = velocities
-            write_rows[:n, 1] = forces
-            write_head[0] = 0
-            call_each(pointers[EACH], pointers[SPACE], pointers[SET_FUNC], pointers[SET_DATA])
-            write_head[0] = write_count
-            time = (done_before + i + 1) * dt
-            clock[0] = time
-            call_step(pointers[STEP], pointers[SPACE], dt)
-            read_head[0] = 0
-            call_each(pointers[EACH], pointers[SPACE], pointers[GET_FUNC], pointers[GET_DATA])
-            if read_head[0] != read_num:  # pymunk grew its array: the caller must not go on
-                return i + 1, -1
-            previous[:] = positions
-            flags = 0
-            for j in range(n):
-                positions[j] = read_rows[j, 0]
-                v = read_rows[j, 1]
-                velocities[j] = v
-                if v.real * v.real + v.imag * v.imag > max_speed_sq:
-                    flags |= TOO_FAST
-            if next_frame <= time + eps:
-                flags |= FRAME_DUE
-            if flags:
-                return i + 1, flags
-        return count, 0
-
-    return substeps
+    ``positions``, ``velocities`` (complex ``[rows]``) and ``forces`` are updated in place, and
+    ``previous`` holds the positions before the last sub-step. Flags: :data:`FRAME_DUE` and
+    :data:`TOO_FAST` bits, or -1 if pymunk moved its read array (that sub-step was stepped and read
+    but not copied out).
+    """
+    targets, speeds, goals, max_speeds, strength = force_args[:5]
+    contact, bodies, valid, wall_start, wall_along, wall_len_sq, params = force_args[5:]
+    n = positions.shape[0]
+    r = command.shape[0]
+    read_num, address_low, address_high = read_head[0], read_head[2], read_head[3]
+    for i in range(count):
+        if (first + i) % per_force == 0:
+            _force(
+                positions[r:],
+                velocities[r:],
+                targets,
+                speeds,
+                goals,
+                max_speeds,
+                positions,
+                velocities,
+                strength,
+                contact,
+                bodies,
+                valid,
+                wall_start,
+                wall_along,
+                wall_len_sq,
+                params,
+                forces[r:],
+            )
+        velocities[:r] = command
+        write_rows[:n, 0] = velocities
+        write_rows[:n, 1] = forces
+        write_head[0] = 0
+        _call_each(pointers[EACH], pointers[SPACE], pointers[SET_FUNC], pointers[SET_DATA])
+        write_head[0] = write_count
+        time = (done_before + i + 1) * dt
+        clock[0] = time
+        _call_step(pointers[STEP], pointers[SPACE], dt)
+        read_head[0] = 0
+        _call_each(pointers[EACH], pointers[SPACE], pointers[GET_FUNC], pointers[GET_DATA])
+        moved = read_head[2] != address_low or read_head[3] != address_high
+        if moved or read_head[0] != read_num:  # pymunk reallocated its array: do not copy
+            return i + 1, -1
+        previous[:] = positions
+        flags = 0
+        for j in range(n):
+            positions[j] = read_rows[j, 0]
+            v = read_rows[j, 1]
+            velocities[j] = v
+            if v.real * v.real + v.imag * v.imag > max_speed_sq:
+                flags |= TOO_FAST
+        if next_frame <= time + eps:
+            flags |= FRAME_DUE
+        if flags:
+            return i + 1, flags
+    return count, 0
 
 
 @cache
@@ -146,11 +154,12 @@ def load_substeps_kernel() -> Callable[..., Any] | None:
     """The compiled sub-step loop (compiled on first use, cached on disk), or None without numba."""
     from crowdnav_geo.crowd.social_force_numba import load_kernel  # (crowd imports the world)
 
-    force = load_kernel()
-    if force is None:
+    global _force, _call_step, _call_each  # what the loop calls, bound before it is compiled
+    _force = load_kernel()
+    if _force is None:
         return None
     try:
-        call_step, call_each = _intrinsics()
+        _call_step, _call_each = _intrinsics()
     except ImportError:  # pragma: no cover - numba without llvmlite's ir
         return None
-    return compile_kernel(_make_kernel(force, call_step, call_each), "sub-step loop")
+    return compile_kernel(_substeps, "sub-step loop")
