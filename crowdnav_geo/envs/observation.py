@@ -15,6 +15,7 @@ from gymnasium import spaces
 
 from crowdnav_geo.envs.config import PRED_FRAMES, EnvConfig
 from crowdnav_geo.envs.forecasting import HumanForecast
+from crowdnav_geo.envs.observe_numba import load_observe_kernel
 from crowdnav_geo.envs.state import CrowdState
 from crowdnav_geo.registry import lookup, registering
 
@@ -110,6 +111,9 @@ class CrowdObservation(ObservationType):
         highs = (self._robot_high, self._human_high, unit_high, self._forecast_high, unit_high)
         self._low = np.concatenate([bound.ravel() for bound in lows])
         self._high = np.concatenate([bound.ravel() for bound in highs])
+        # the compiled kernel's inputs: both bounds, and the sensor range (negative: none)
+        self._bounds = np.stack([self._low, self._high])
+        self._sensor = -1.0 if obs.sensor_range is None else float(obs.sensor_range)
 
     def space(self) -> spaces.Dict:
         """Dict of Boxes (see the class docstring)."""
@@ -130,11 +134,33 @@ class CrowdObservation(ObservationType):
         )
 
     def observe(self, state: CrowdState, forecast: HumanForecast) -> Observation:
-        """Vectorised over humans: one argsort picks the K nearest present ones."""
+        """Vectorised over humans: one argsort picks the K nearest present ones.
+
+        With numba, one compiled pass (:mod:`~crowdnav_geo.envs.observe_numba`) writes the whole
+        observation instead, bit-identical to the numpy passes.
+        """
+        kernel = load_observe_kernel()
+        if kernel is None:
+            return self._observe_numpy(state, forecast)
+        buffer = np.empty(self._low.shape[0], dtype=np.float32)
+        heading = state.heading
+        robot = (state.robot_radius, state.preferred_speed, math.cos(heading), math.sin(heading))
+        n = kernel(
+            buffer,
+            *(state.robot_position, state.goal, state.robot_velocity, robot),
+            *(state.human_offsets, state.human_velocities, state.human_radii),
+            *(state.human_clearance, state.human_present, forecast.mask, forecast.table()),
+            *(self.max_humans, self._sensor, self._bounds),
+        )
+        if n < 0:  # arrays of unexpected shapes: numpy says what is wrong
+            return self._observe_numpy(state, forecast)
+        return self._views(buffer)
+
+    def _observe_numpy(self, state: CrowdState, forecast: HumanForecast) -> Observation:
+        """:meth:`observe` in numpy passes (without numba; the compiled kernel's model)."""
         k = self.max_humans
         buffer = np.zeros(self._low.shape[0], dtype=np.float32)
-        slices = self._slices
-        observation = {key: buffer[where] for key, where in slices.items()}
+        observation = self._views(buffer)
         px, py = state.robot_position.tolist()  # tolist: the cheapest unpacking
         gx, gy = state.goal.tolist()
         vx, vy = state.robot_velocity.tolist()
@@ -172,6 +198,17 @@ class CrowdObservation(ObservationType):
         np.maximum(buffer, self._low, out=buffer)  # = np.clip per key, in one pass
         np.minimum(buffer, self._high, out=buffer)
         return observation
+
+    def _views(self, buffer: np.ndarray) -> Observation:
+        """The observation's keys as views of ``buffer``."""
+        robot, humans, human_mask, forecasts, forecast_mask = self._slices.values()
+        return {
+            "robot": buffer[robot],
+            "humans": buffer[humans],
+            "human_mask": buffer[human_mask],
+            "forecasts": buffer[forecasts],
+            "forecast_mask": buffer[forecast_mask],
+        }
 
 
 def nearest_humans(state: CrowdState, k: int) -> np.ndarray:

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from crowdnav_geo.envs.observe_numba import load_clearance_kernel
+
 _NO_WALLS = np.zeros((0, 2, 2))
 
 
@@ -72,20 +74,25 @@ class CrowdState:
         human_positions = np.asarray(human_positions, dtype=np.float64).reshape(-1, 2)
         present = np.asarray(human_present, dtype=bool)
         radii = np.asarray(human_radii, dtype=np.float64)
-        offsets = human_positions - robot_position
-        distance = np.sqrt(np.add.reduce(offsets * offsets, axis=1))
-        distance -= radii
-        distance -= robot_radius
-        if np.count_nonzero(present) == present.shape[0]:
-            clearance = distance  # everyone present (the common case): nothing to mask
+        robot_radius = float(robot_radius)
+        px, py = robot_position.tolist()  # tolist: the cheapest unpacking (and a [2] check)
+        kernel = load_clearance_kernel()
+        humans = human_positions.shape[0]
+        if kernel is not None and radii.shape == present.shape == (humans,):
+            offsets, clearance = np.empty((humans, 2)), np.empty(humans)
+            min_clearance = kernel(
+                robot_position, human_positions, radii, robot_radius, present, offsets, clearance
+            )
         else:
-            clearance = np.where(present, distance, np.inf)
+            offsets, clearance, min_clearance = _clearances(
+                robot_position, human_positions, radii, robot_radius, present
+            )
         goal = np.asarray(goal, dtype=np.float64)
-        gx, gy = (goal - robot_position).tolist()  # tolist: the cheapest unpacking
+        gx, gy = goal.tolist()  # the same float64 differences as numpy's
         return cls(
             robot_position=robot_position,
             robot_velocity=np.asarray(robot_velocity, dtype=np.float64),
-            robot_radius=float(robot_radius),
+            robot_radius=robot_radius,
             preferred_speed=float(preferred_speed),
             heading=float(heading),
             goal=goal,
@@ -95,8 +102,8 @@ class CrowdState:
             human_present=present,
             human_offsets=offsets,
             human_clearance=clearance,
-            goal_distance=math.hypot(gx, gy),
-            min_clearance=float(np.minimum.reduce(clearance)) if clearance.shape[0] else math.inf,
+            goal_distance=math.hypot(gx - px, gy - py),
+            min_clearance=float(min_clearance),
             wall_segments=_NO_WALLS if wall_segments is None else wall_segments,
         )
 
@@ -104,3 +111,27 @@ class CrowdState:
     def num_humans(self) -> int:
         """H, the number of human slots (present or not)."""
         return int(self.human_present.shape[0])
+
+
+def _clearances(
+    robot_position: np.ndarray,
+    human_positions: np.ndarray,
+    radii: np.ndarray,
+    robot_radius: float,
+    present: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Offsets [H, 2] m, clearances [H] m and their minimum [m], in numpy.
+
+    The reference of the compiled clearance kernel, and its stand-in without numba: see
+    :class:`CrowdState` for the meanings; the minimum is inf with no humans.
+    """
+    offsets = human_positions - robot_position
+    distance = np.sqrt(np.add.reduce(offsets * offsets, axis=1))
+    distance -= radii
+    distance -= robot_radius
+    if np.count_nonzero(present) == present.shape[0]:
+        clearance = distance  # everyone present (the common case): nothing to mask
+    else:
+        clearance = np.where(present, distance, np.inf)
+    smallest = float(np.minimum.reduce(clearance)) if clearance.shape[0] else math.inf
+    return offsets, clearance, smallest
