@@ -2,10 +2,13 @@
 
 ``CrowdSimulation`` circle crossing (social force, 1 robot standing), default physics: one 0.4 s
 step = 4 pymunk sub-steps of 0.1 s with the social force evaluated on each. The step is timed
-whole, then again with its parts wrapped so that each call adds its time to a bucket: the
-behaviour's per-step ``update``, the force evaluations (``write_forces``), the pymunk sub-steps
-with their batched reads and writes (``World.advance``), the presence checks, the command check and
-the history frames. "The rest" is the step's own loops and bookkeeping plus the wrappers' cost.
+whole, with the compiled sub-steps (``crowdnav_geo.sim.substeps_numba``) and with the Python
+sub-step loop they replace, then again with its parts wrapped so that each call adds its time to
+a bucket: the behaviour's per-step ``update``, the compiled runs of sub-steps
+(``World.run_substeps``: force kernel, pymunk step, batched reads and writes), the Python loop's
+force evaluations (``write_forces``) and pymunk sub-steps (``World.advance``), which only run where
+the compiled path cannot, the presence checks, the command check and the history frames. "The
+rest" is the step's own loops and bookkeeping plus the wrappers' cost.
 Times are process CPU time (``time.process_time``), so that other load on the machine inflates
 them less than wall time.
 
@@ -22,6 +25,7 @@ from typing import Any
 import numpy as np
 from _machine import uptime_load
 
+import crowdnav_geo.crowd.simulation as simulation_module
 from crowdnav_geo.crowd import CrowdSimulation
 from crowdnav_geo.io import atomic_write_json, atomic_write_text
 from crowdnav_geo.scripting import command_line, output_folder, run_script, script_parser
@@ -45,25 +49,43 @@ def timed_parts(sim: CrowdSimulation, names: dict[str, tuple[Any, str]]) -> dict
     return buckets
 
 
+def step_time(humans: int, steps: int, compiled: bool) -> float:
+    """CPU seconds per step, with the compiled sub-steps or the Python sub-step loop."""
+    load = simulation_module.load_substeps_kernel
+    if not compiled:
+        simulation_module.load_substeps_kernel = lambda: None  # type: ignore[assignment]
+    try:
+        sim = CrowdSimulation({"num_humans": humans})
+        sim.reset(np.random.default_rng(0))
+        command = np.zeros((1, 2))
+        for _ in range(50):
+            sim.step(command)
+        start = time.process_time()
+        for _ in range(steps):
+            sim.step(command)
+        return (time.process_time() - start) / steps
+    finally:
+        simulation_module.load_substeps_kernel = load
+
+
 def breakdown(humans: int, steps: int) -> dict[str, float]:
     """CPU microseconds per step of a step and its parts at ``humans`` pedestrians."""
+    python_loop = min(step_time(humans, steps // 2, compiled=False) for _ in range(2))
+    bare = min(step_time(humans, steps // 2, compiled=True) for _ in range(2))
     sim = CrowdSimulation({"num_humans": humans})
     sim.reset(np.random.default_rng(0))
     command = np.zeros((1, 2))
     for _ in range(50):
         sim.step(command)
     clock = time.process_time
-    start = clock()
-    for _ in range(steps):
-        sim.step(command)
-    bare = (clock() - start) / steps
     world, behavior = sim._world, sim._behavior
     buckets = timed_parts(
         sim,
         {
             "behaviour update (per step)": (behavior, "update"),
-            "force evaluations": (behavior, "write_forces"),
-            "pymunk sub-steps + batch I/O": (world, "advance"),
+            "compiled sub-steps (forces, pymunk, batch I/O)": (world, "run_substeps"),
+            "Python-loop force evaluations": (behavior, "write_forces"),
+            "Python-loop pymunk sub-steps + batch I/O": (world, "advance"),
             "presence checks": (sim, "_update_presence"),
             "command check": (sim, "_check_command"),
             "history frames": (sim, "_record_frames"),
@@ -73,7 +95,11 @@ def breakdown(humans: int, steps: int) -> dict[str, float]:
     for _ in range(steps):
         sim.step(command)
     whole = (clock() - start) / steps
-    parts = {"whole step (unwrapped)": 1e6 * bare, "whole step (parts wrapped)": 1e6 * whole}
+    parts = {
+        "whole step, Python sub-step loop (unwrapped)": 1e6 * python_loop,
+        "whole step (unwrapped)": 1e6 * bare,
+        "whole step (parts wrapped)": 1e6 * whole,
+    }
     parts.update({key: 1e6 * seconds / steps for key, seconds in buckets.items()})
     parts["the rest: loops, bookkeeping, wrappers"] = 1e6 * (whole - sum(buckets.values()) / steps)
     parts["sub-steps per step"] = float(sim.config.physics_substeps)
