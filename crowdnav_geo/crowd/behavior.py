@@ -124,6 +124,13 @@ class HumanBehavior(ABC):
         state = AgentState(time, positions, velocities, num_robots)
         out[:] = (self.target_velocities(state, horizon) - velocities[num_robots:]) * force_scale
 
+    def presence_may_change(self) -> bool:
+        """Whether pedestrians may enter or leave in this episode (default: ``changes_presence``).
+
+        False lets the simulation skip the presence check after the first sub-step.
+        """
+        return self.changes_presence
+
     def force_kernel_args(self, horizon: float, force_scale: float) -> tuple[Any, ...] | None:
         """The compiled social-force kernel's arguments for :meth:`write_forces`, if it uses it.
 
@@ -365,6 +372,10 @@ class GoalSeekingBehavior(HumanBehavior):
     def sample_speeds(self, rng: np.random.Generator, count: int) -> np.ndarray:
         """Desired speeds ``[count]`` m/s of a new episode (default: the social-force Gaussian)."""
         return sample_desired_speeds(self.config, rng, count)
+
+    def presence_may_change(self) -> bool:
+        """Only walkers who leave and come back in (open scenes, ``reenter``) change presence."""
+        return self._reenters
 
     def present(self, time: float) -> np.ndarray:
         """``bool [H]``: those not away between leaving and coming back in."""

@@ -397,7 +397,7 @@ class CrowdSimulation:
         horizon = h * substeps
         forces, human_forces = self._forces, self._forces[r:]
         force_scale = cfg.human_mass / horizon
-        check_presence = behavior.changes_presence
+        check_presence = behavior.changes_presence and behavior.presence_may_change()
         done = 0
         force_args = None if any_kinematic else behavior.force_kernel_args(horizon, force_scale)
         kernel = None if force_args is None else load_substeps_kernel()
