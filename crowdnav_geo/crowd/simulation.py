@@ -398,6 +398,11 @@ class CrowdSimulation:
         forces, human_forces = self._forces, self._forces[r:]
         force_scale = cfg.human_mass / horizon
         check_presence = behavior.changes_presence and behavior.presence_may_change()
+        if check_presence and not behavior.presence_follows_time:
+            # presence changes in ``update`` only: nothing to apply after the first sub-step if
+            # this step's update changed nothing (most steps)
+            present = behavior.present(world.time)
+            check_presence = present.tobytes() != self._present.tobytes()
         done = 0
         force_args = None if any_kinematic else behavior.force_kernel_args(horizon, force_scale)
         kernel = None if force_args is None else load_substeps_kernel()
