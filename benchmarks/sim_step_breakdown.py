@@ -119,10 +119,16 @@ Options at small crowds, as measured (process CPU time, 1,000-step runs):
   5 humans, 152 -> 147 / 125 us at 20: under 10 % at 5 humans, because the force kernel is not
   where a small crowd's step goes; crowd_realism measured more contacts and jitter at 0.2 s, so
   the default stays at one evaluation per sub-step.
-- ``pymunk.batch`` already moves every body's velocity and force in and its state out with one
-  call each per sub-step (``World.advance``, through pre-built C arguments); what remains per
-  sub-step is the pymunk step itself and Python bookkeeping. A compiled loop over the four
-  sub-steps is not possible while pymunk steps between force evaluations.
+- Compiled sub-steps (``crowdnav_geo.sim.substeps_numba``): for social-force crowds the
+  force kernel, the batched write, pymunk's step and the batched read of consecutive sub-steps
+  run in one numba call, which calls pymunk's C functions (``cpSpaceStep``, ``cpSpaceEachBody``
+  with pymunk's batch iterators) through their addresses; it stops for Python where presence may
+  change (after the first sub-step, only if the step's ``update`` changed somebody's presence),
+  where a history frame falls due and where a body is faster than the world allows. States,
+  contacts and history are bit-identical to the Python loop (``tests/sim/test_substeps_numba.py``;
+  hashes of whole episodes of every env id). The table's first two rows give the step with the
+  Python loop and with the compiled runs, timed in the same run. Corridor and doorway crowds
+  (steering targets computed in Python), ORCA and replayed crowds keep the Python loop.
 """
 
 

@@ -11,6 +11,8 @@ the caller handles those in Python. :func:`load_substeps_kernel` returns None wi
 
 from __future__ import annotations
 
+import hashlib
+import marshal
 from collections.abc import Callable
 from functools import cache
 from typing import Any
@@ -64,89 +66,100 @@ def _intrinsics() -> tuple[Any, Any]:
     return call_step, call_each
 
 
-def _substeps(
-    pointers: np.ndarray,
-    write_head: np.ndarray,
-    write_count: int,
-    write_rows: np.ndarray,
-    read_head: np.ndarray,
-    read_rows: np.ndarray,
-    positions: np.ndarray,
-    velocities: np.ndarray,
-    previous: np.ndarray,
-    command: np.ndarray,
-    forces: np.ndarray,
-    force_args: tuple[Any, ...],
-    first: int,
-    count: int,
-    per_force: int,
-    done_before: int,
-    dt: float,
-    clock: np.ndarray,
-    next_frame: float,
-    eps: float,
-    max_speed_sq: float,
-) -> tuple[int, int]:
-    """Run up to ``count`` sub-steps; return ``(sub-steps run, flags)``.
+def _make_substeps(force_version: str) -> Callable[..., Any]:
+    """The sub-step loop; ``force_version`` identifies the force kernel's code.
 
-    ``positions``, ``velocities`` (complex ``[rows]``) and ``forces`` are updated in place, and
-    ``previous`` holds the positions before the last sub-step. Flags: :data:`FRAME_DUE` and
-    :data:`TOO_FAST` bits, or -1 if pymunk moved its read array (that sub-step was stepped and read
-    but not copied out).
+    numba keys its disk cache on a function's own code and the values it closes over, not on the
+    functions it calls: the version string makes an edited force kernel recompile this loop.
     """
-    targets, speeds, goals, max_speeds, strength = force_args[:5]
-    contact, bodies, valid, wall_start, wall_along, wall_len_sq, params = force_args[5:]
-    n = positions.shape[0]
-    r = command.shape[0]
-    read_num, address_low, address_high = read_head[0], read_head[2], read_head[3]
-    for i in range(count):
-        if (first + i) % per_force == 0:
-            _force(
-                positions[r:],
-                velocities[r:],
-                targets,
-                speeds,
-                goals,
-                max_speeds,
-                positions,
-                velocities,
-                strength,
-                contact,
-                bodies,
-                valid,
-                wall_start,
-                wall_along,
-                wall_len_sq,
-                params,
-                forces[r:],
-            )
-        velocities[:r] = command
-        write_rows[:n, 0] = velocities
-        write_rows[:n, 1] = forces
-        write_head[0] = 0
-        _call_each(pointers[EACH], pointers[SPACE], pointers[SET_FUNC], pointers[SET_DATA])
-        write_head[0] = write_count
-        time = (done_before + i + 1) * dt
-        clock[0] = time
-        _call_step(pointers[STEP], pointers[SPACE], dt)
-        read_head[0] = 0
-        _call_each(pointers[EACH], pointers[SPACE], pointers[GET_FUNC], pointers[GET_DATA])
-        moved = read_head[2] != address_low or read_head[3] != address_high
-        if moved or read_head[0] != read_num:  # pymunk reallocated its array: do not copy
-            return i + 1, -1
-        previous[:] = positions
-        flags = 0
-        for j in range(n):
-            positions[j] = read_rows[j, 0]
-            v = read_rows[j, 1]
-            velocities[j] = v
-            if v.real * v.real + v.imag * v.imag > max_speed_sq:
-                flags |= TOO_FAST
-        if next_frame <= time + eps:
-            flags |= FRAME_DUE
-        if flags:
-            return i + 1, flags
-    return count, 0
+
+    def substeps(
+        pointers: np.ndarray,
+        write_head: np.ndarray,
+        write_count: int,
+        write_rows: np.ndarray,
+        read_head: np.ndarray,
+        read_rows: np.ndarray,
+        positions: np.ndarray,
+        velocities: np.ndarray,
+        previous: np.ndarray,
+        command: np.ndarray,
+        forces: np.ndarray,
+        force_args: tuple[Any, ...],
+        first: int,
+        count: int,
+        per_force: int,
+        done_before: int,
+        dt: float,
+        clock: np.ndarray,
+        next_frame: float,
+        eps: float,
+        max_speed_sq: float,
+    ) -> tuple[int, int]:
+        """Run up to ``count`` sub-steps; return ``(sub-steps run, flags)``.
+
+        ``positions``, ``velocities`` (complex ``[rows]``) and ``forces`` are updated in place,
+        and ``previous`` holds the positions before the last sub-step. Flags: :data:`FRAME_DUE`
+        and :data:`TOO_FAST` bits, or -1 if pymunk moved its read array (that sub-step was
+        stepped and read but not copied out).
+        """
+        if not force_version:  # never; ties numba's cache entry to the force kernel's version
+            return 0, -1
+        targets, speeds, goals, max_speeds, strength = force_args[:5]
+        contact, bodies, valid, wall_start, wall_along, wall_len_sq, params = force_args[5:]
+        n = positions.shape[0]
+        r = command.shape[0]
+        read_num, address_low, address_high = read_head[0], read_head[2], read_head[3]
+        for i in range(count):
+            if (first + i) % per_force == 0:
+                _force(
+                    positions[r:],
+                    velocities[r:],
+                    targets,
+                    speeds,
+                    goals,
+                    max_speeds,
+                    positions,
+                    velocities,
+                    strength,
+                    contact,
+                    bodies,
+                    valid,
+                    wall_start,
+                    wall_along,
+                    wall_len_sq,
+                    params,
+                    forces[r:],
+                )
+            velocities[:r] = command
+            write_rows[:n, 0] = velocities
+            write_rows[:n, 1] = forces
+            write_head[0] = 0
+            _call_each(pointers[EACH], pointers[SPACE], pointers[SET_FUNC], pointers[SET_DATA])
+            write_head[0] = write_count
+            time = (done_before + i + 1) * dt
+            clock[0] = time
+            _call_step(pointers[STEP], pointers[SPACE], dt)
+            read_head[0] = 0
+            _call_each(pointers[EACH], pointers[SPACE], pointers[GET_FUNC], pointers[GET_DATA])
+            moved = read_head[2] != address_low or read_head[3] != address_high
+            if moved or read_head[0] != read_num:  # pymunk reallocated its array: do not copy
+                return i + 1, -1
+            previous[:] = positions
+            flags = 0
+            for j in range(n):
+                positions[j] = read_rows[j, 0]
+                v = read_rows[j, 1]
+                velocities[j] = v
+                if v.real * v.real + v.imag * v.imag > max_speed_sq:
+                    flags |= TOO_FAST
+            if next_frame <= time + eps:
+                flags |= FRAME_DUE
+            if flags:
+                return i + 1, flags
+        return count, 0
+
+    return substeps
 
 
 @cache
@@ -162,4 +175,5 @@ def load_substeps_kernel() -> Callable[..., Any] | None:
         _call_step, _call_each = _intrinsics()
     except ImportError:  # pragma: no cover - numba without llvmlite's ir
         return None
-    return compile_kernel(_substeps, "sub-step loop")
+    version = hashlib.sha256(marshal.dumps(_force.py_func.__code__)).hexdigest()
+    return compile_kernel(_make_substeps(version), "sub-step loop")
