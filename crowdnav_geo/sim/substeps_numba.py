@@ -11,6 +11,7 @@ the caller handles those in Python. :func:`load_substeps_kernel` returns None wi
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import marshal
 from collections.abc import Callable
@@ -39,14 +40,14 @@ def _intrinsics() -> tuple[Any, Any]:
     from numba import types
     from numba.core.extending import intrinsic
 
-    i64 = ir.IntType(64)
+    address = ir.IntType(8 * ctypes.sizeof(ctypes.c_void_p))  # a pointer-sized integer
 
     @intrinsic
     def call_step(typingctx: Any, function: Any, space: Any, dt: Any) -> Any:
         signature = types.void(types.uintp, types.uintp, types.float64)
 
         def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
-            kind = ir.FunctionType(ir.VoidType(), [i64, ir.DoubleType()])
+            kind = ir.FunctionType(ir.VoidType(), [address, ir.DoubleType()])
             builder.call(builder.inttoptr(args[0], kind.as_pointer()), [args[1], args[2]])
             return context.get_dummy_value()
 
@@ -57,7 +58,7 @@ def _intrinsics() -> tuple[Any, Any]:
         signature = types.void(types.uintp, types.uintp, types.uintp, types.uintp)
 
         def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
-            kind = ir.FunctionType(ir.VoidType(), [i64, i64, i64])
+            kind = ir.FunctionType(ir.VoidType(), [address, address, address])
             builder.call(builder.inttoptr(args[0], kind.as_pointer()), list(args[1:]))
             return context.get_dummy_value()
 
