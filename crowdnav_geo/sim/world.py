@@ -497,7 +497,7 @@ class World:
         ``per_force``-th, the robots driven at ``command``: see
         :mod:`~crowdnav_geo.sim.substeps_numba`. It stops after the sub-step at whose end a
         history frame at ``next_frame`` [s] falls due. None: this world cannot (bodies not in row
-        order, a body changed since the last step, no read yet); the caller loops in Python.
+        order, a body changed since the last step); the caller loops in Python.
 
         Args:
             kernel: :func:`~crowdnav_geo.sim.substeps_numba.load_substeps_kernel`'s function.
@@ -516,8 +516,10 @@ class World:
         if self._order_dirty:
             self._refresh_order()
         io = self._io
-        if self._native_rows is not None or not io.fast or io._view is None:
+        if self._native_rows is not None or not io.fast:
             return None
+        if io._view is None:  # no read since the bodies were last listed: read once (no effect)
+            io.read(self._read_buffer)
         space = self.space
         if space._bodies_to_check:
             return None
