@@ -124,13 +124,6 @@ class HumanBehavior(ABC):
         state = AgentState(time, positions, velocities, num_robots)
         out[:] = (self.target_velocities(state, horizon) - velocities[num_robots:]) * force_scale
 
-    def presence_may_change(self) -> bool:
-        """Whether pedestrians may enter or leave in this episode (default: ``changes_presence``).
-
-        False lets the simulation skip the presence check after the first sub-step.
-        """
-        return self.changes_presence
-
     def force_kernel_args(self, horizon: float, force_scale: float) -> tuple[Any, ...] | None:
         """The compiled social-force kernel's arguments for :meth:`write_forces`, if it uses it.
 
@@ -373,10 +366,6 @@ class GoalSeekingBehavior(HumanBehavior):
         """Desired speeds ``[count]`` m/s of a new episode (default: the social-force Gaussian)."""
         return sample_desired_speeds(self.config, rng, count)
 
-    def presence_may_change(self) -> bool:
-        """Only walkers who leave and come back in (open scenes, ``reenter``) change presence."""
-        return self._reenters
-
     def present(self, time: float) -> np.ndarray:
         """``bool [H]``: those not away between leaving and coming back in."""
         return self._present
@@ -566,9 +555,15 @@ class SocialForceBehavior(GoalSeekingBehavior):
     ) -> None:
         """The social force itself, written by the kernel into ``out`` (see the base class)."""
         # One call straight into the model: at a few pedestrians the Python layers around the
-        # compiled kernel cost more than the kernel.
+        # compiled kernel cost more than the kernel; the compiled sub-steps use the same arguments.
         # The slow-down at the goal (:meth:`_speeds`) is computed by the model, in the kernel.
         humans = positions[num_robots:]
+        args = self.force_kernel_args(horizon, force_scale)
+        if args is not None:
+            self.crowd.model.call_kernel(
+                args, humans, velocities[num_robots:], positions, velocities, out
+            )
+            return
         stops = not self.config.new_goal_on_arrival
         self.crowd.model.velocities_after(
             horizon,

@@ -397,7 +397,7 @@ class CrowdSimulation:
         horizon = h * substeps
         forces, human_forces = self._forces, self._forces[r:]
         force_scale = cfg.human_mass / horizon
-        check_presence = behavior.changes_presence and behavior.presence_may_change()
+        check_presence = behavior.changes_presence
         if check_presence and not behavior.presence_follows_time:
             # presence changes in ``update`` only: nothing to apply after the first sub-step if
             # this step's update changed nothing (most steps)

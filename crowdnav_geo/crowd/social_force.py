@@ -306,12 +306,34 @@ class SocialForceModel:
         assert self.kernel is not None
         if out is None:
             out = np.empty(len(positions), dtype=np.complex128)
-        rest = self.kernel_args(
+        args = self.kernel_args(
             targets, desired_speeds, max_speeds, source_strength, horizon, force_scale, goals,
             arrival_inv,
         )  # fmt: skip
-        self.kernel(positions, velocities, *rest[:4], sources, source_velocities, *rest[4:], out)
+        self.call_kernel(args, positions, velocities, sources, source_velocities, out)
         return out
+
+    def call_kernel(
+        self,
+        args: tuple[np.ndarray, ...],
+        positions: np.ndarray,
+        velocities: np.ndarray,
+        sources: np.ndarray,
+        source_velocities: np.ndarray,
+        out: np.ndarray,
+    ) -> None:
+        """Run the compiled kernel on :meth:`kernel_args`' ``args`` for these agents into ``out``.
+
+        Args:
+            args: :meth:`kernel_args`.
+            positions: complex ``[N]`` m of the pedestrians driven.
+            velocities: complex ``[N]`` m/s of the same.
+            sources: complex ``[M]`` m of every agent that exerts a force (robots first).
+            source_velocities: complex ``[M]`` m/s of the same.
+            out: complex ``[N]``, written in place.
+        """
+        assert self.kernel is not None
+        self.kernel(positions, velocities, *args[:4], sources, source_velocities, *args[4:], out)
 
     def kernel_args(
         self,
