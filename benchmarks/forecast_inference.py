@@ -3,7 +3,8 @@
 Targets: <= 1 ms single scene, <= 5 ms for 64 scenes; the reference takes 14 ms for the
 graph plus 0.3 ms for the forward pass of one scene (timed beside ours by
 ``benchmarks/peers/stgcnn_speed.py``). Columns: the whole ``predict`` call, and the parts it is
-made of (the graph it builds, the BatchNorm-folded network). Runs in a few seconds; ``uptime``'s
+made of (the graph it builds, the network it runs: the compiled one where numba is installed),
+and the BatchNorm-folded torch network beside it. Runs in a few seconds; ``uptime``'s
 load is printed beside each row.
 """
 
@@ -46,6 +47,7 @@ def main() -> None:
     for name in names:
         gnn = make_forecaster(name)
         fused = gnn.fused_model()  # type: ignore[attr-defined]
+        compiled = gnn.compiled_model()  # type: ignore[attr-defined]
         for batch, peds, target, reference in sizes:
             history = scenes(batch, peds)
             single = history[0] if batch == 1 else history
@@ -68,9 +70,14 @@ def main() -> None:
             with torch.inference_mode():
                 nodes = step_displacements(tensor).permute(0, 3, 1, 2)
                 adjacency = build_graphs(tensor, mask, gnn.graph)  # type: ignore[attr-defined]
-                net_ms = (
+                torch_ms = (
                     timed(lambda n=nodes, a=adjacency, f=fused: f(n, a, None), args.repeats) * 1e3
                 )
+            if compiled is None:
+                net_ms = torch_ms
+            else:
+                arrays = (step_displacements(tensor).numpy(), adjacency.numpy(), mask.numpy())
+                net_ms = timed(lambda a=arrays, c=compiled: c(*a), args.repeats) * 1e3
             median = float(np.median(full))
             met = "-" if target is None else ("yes" if median <= target else "NO")
             label = f"{name}, {batch} scene{'s' if batch > 1 else ''} x {peds} peds"
@@ -81,6 +88,7 @@ def main() -> None:
                     f"{np.percentile(full, 90):.3f}",
                     f"{np.median(graph_ms):.3f}",
                     f"{np.median(net_ms):.3f}",
+                    f"{np.median(torch_ms):.3f}",
                     "-" if target is None else f"<= {target}",
                     met,
                     "-" if reference is None else f"{reference} (14 graph + 0.3 forward)",
@@ -95,7 +103,9 @@ def main() -> None:
                     "predict_ms_median": median,
                     "predict_ms_p90": float(np.percentile(full, 90)),
                     "graph_ms_median": float(np.median(graph_ms)),
-                    "fused_network_ms_median": float(np.median(net_ms)),
+                    "network_ms_median": float(np.median(net_ms)),
+                    "network": "compiled" if compiled is not None else "torch",
+                    "torch_network_ms_median": float(np.median(torch_ms)),
                     "target_ms": target,
                     "reference_ms": reference,
                     "uptime_load": rows[-1][-1],
@@ -115,6 +125,7 @@ def main() -> None:
                 "-",
                 "-",
                 "-",
+                "-",
                 uptime_load(),
             ]
         )
@@ -128,7 +139,8 @@ def main() -> None:
             "predict median [ms]",
             "p90 [ms]",
             "its graph [ms]",
-            "its fused network [ms]",
+            "its network [ms]",
+            "torch network [ms]",
             "target [ms]",
             "met",
             "reference [ms]",

@@ -112,18 +112,24 @@ def main() -> None:
     our_nodes = torch.from_numpy(steps).permute(0, 3, 1, 2)
     our_graph = torch.from_numpy(complete_inverse_graphs(batched, None))
     fused = ours.fused_model()  # type: ignore[attr-defined]
+    compiled = ours.compiled_model()  # type: ignore[attr-defined]
 
-    def our_network() -> Any:
+    def our_torch_network() -> Any:
         with torch.inference_mode():
             return fused(our_nodes, our_graph, None)
+
+    def our_compiled_network() -> Any:
+        return compiled(steps, our_graph.numpy(), mask)
 
     cases: dict[str, Callable[[], Any]] = {
         "Social-STGCNN forward (graph given)": their_forward,
         "ours: whole predict call": lambda: ours.predict(history),
         "Social-STGCNN seq_to_graph + forward": their_graph_and_forward,
-        "ours: fused network alone": our_network,
+        "ours: torch network alone (BatchNorms folded)": our_torch_network,
         "ours: numpy graph alone": lambda: complete_inverse_graphs(batched, mask),
     }
+    if compiled is not None:  # what predict runs where numba is installed
+        cases["ours: compiled network alone"] = our_compiled_network
     calls = {k: max(10, args.calls // 20) if "seq_to_graph" in k else args.calls for k in cases}
     for fn in cases.values():
         one_call_us(fn, 5)  # warm-up
@@ -162,7 +168,8 @@ def main() -> None:
         f"{args.repeats} alternating repetitions (medians; range beside). Theirs: the eth "
         "checkpoint, eval mode, `torch.no_grad`; `seq_to_graph` with its per-pair loops and "
         f"networkx. Ours: `{name}`, the whole `predict` call from absolute positions to a "
-        "`Forecast` (input checks, float64 graph, fused network, post-processing)."
+        "`Forecast` (input checks, float64 graph, network, post-processing); its network is the "
+        "compiled one where numba is installed."
     )
     write_results(
         out,

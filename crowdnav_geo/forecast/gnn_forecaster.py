@@ -37,6 +37,7 @@ from crowdnav_geo.forecast.fused import FusedSTGCNN
 from crowdnav_geo.forecast.graphs import GraphConfig, build_graphs, step_displacements
 from crowdnav_geo.forecast.graphs_numpy import complete_inverse_graphs, numpy_graph_supported
 from crowdnav_geo.forecast.network import SocialSTGCNN
+from crowdnav_geo.forecast.network_numba import CompiledSTGCNN, compiled_network
 
 DEPLOY_PACKAGE = "crowdnav_geo"
 DEPLOY_PARTS = ("resources", "forecast", "deploy", "weights.pt")
@@ -146,13 +147,19 @@ _VERSION = operator.attrgetter("_version")  # a tensor's in-place modification c
 
 
 class _FusedCache:
-    """A fused copy of ``model`` and the in-place versions of the tensors it was built from."""
+    """Inference copies of ``model`` and the in-place versions of the tensors they came from.
+
+    Attributes:
+        fused: The BatchNorm-folded torch copy.
+        compiled: The same as one compiled call, or None without numba.
+    """
 
     def __init__(self, model: SocialSTGCNN) -> None:
         self.model = model
         self.tensors = [*model.parameters(), *model.buffers()]
         self.version = self._version()
         self.fused = FusedSTGCNN(model)
+        self.compiled = compiled_network(self.fused)
 
     def _version(self) -> int:
         return sum(map(_VERSION, self.tensors))
@@ -175,6 +182,13 @@ class GNNForecaster(Forecaster):
     #: Build the default graph with :mod:`~crowdnav_geo.forecast.graphs_numpy` (the same float64
     #: arithmetic as ``build_graphs``, faster for small scenes); False always uses ``build_graphs``.
     numpy_graphs: ClassVar[bool] = True
+    #: Run the network as one compiled call (:mod:`~crowdnav_geo.forecast.network_numba`) when
+    #: numba is installed; False always runs the torch copy. The two agree to float32 rounding.
+    compiled_network: ClassVar[bool] = True
+    #: Above this many pedestrian slots in one call (scenes x pedestrians) the torch network
+    #: runs instead: its per-call dispatch is then amortised and its convolutions are faster
+    #: (measured crossover on the project's 2-core CPU: 500-640 slots, from 16 x 40 to 64 x 10).
+    compiled_max_slots: ClassVar[int] = 480
 
     def __init__(self, checkpoint: str | os.PathLike[str] | None = None) -> None:
         self.checkpoint = Path(checkpoint) if checkpoint is not None else self.default_weights()
@@ -196,33 +210,53 @@ class GNNForecaster(Forecaster):
         forecaster._fused = None
         return forecaster
 
-    def fused_model(self) -> FusedSTGCNN:
-        """The BatchNorm-folded inference copy, rebuilt if the weights changed since."""
+    def _inference_copies(self) -> _FusedCache:
         cache = self._fused
         if cache is None or cache.model is not self.model or cache.stale():
             self._fused = cache = _FusedCache(self.model)
-        return cache.fused
+        return cache
+
+    def fused_model(self) -> FusedSTGCNN:
+        """The BatchNorm-folded inference copy, rebuilt if the weights changed since."""
+        return self._inference_copies().fused
+
+    def compiled_model(self) -> CompiledSTGCNN | None:
+        """The compiled inference copy (None without numba), rebuilt if the weights changed."""
+        return self._inference_copies().compiled
+
+    def _use_compiled(self, slots: int) -> bool:
+        return self.compiled_network and slots <= self.compiled_max_slots
 
     def _predict_batch(self, history: np.ndarray, mask: np.ndarray) -> Forecast:
         if self.model.training:  # checked, not reset every call: .eval() walks all modules
             self.model.eval()
         everyone = bool(mask.all())  # the env's common case: the network skips its masking
-        with torch.inference_mode():
-            if self.numpy_graphs and numpy_graph_supported(self.graph):
-                steps = np.zeros_like(history)
-                np.subtract(history[:, 1:], history[:, :-1], out=steps[:, 1:])
-                adjacency = complete_inverse_graphs(
-                    history, None if everyone else mask, self.graph.kernel_on
-                )
-                nodes, graphs = torch.from_numpy(steps), torch.from_numpy(adjacency)
-            else:
+        compiled = self.compiled_model() if self._use_compiled(mask.size) else None
+        if self.numpy_graphs and numpy_graph_supported(self.graph):
+            steps = np.zeros_like(history)
+            np.subtract(history[:, 1:], history[:, :-1], out=steps[:, 1:])
+            adjacency = complete_inverse_graphs(
+                history, None if everyone else mask, self.graph.kernel_on
+            )
+            if compiled is not None:  # numpy in, numpy out: no torch call at all
+                mu, sigma, rho = compiled(steps, adjacency, mask)
+                return forecast_from_gaussians(mu, sigma, rho, history[:, -1], mask)
+            nodes, graphs = torch.from_numpy(steps), torch.from_numpy(adjacency)
+        else:
+            with torch.inference_mode():
                 positions = torch.from_numpy(history)
                 nodes = step_displacements(positions)
                 graphs = build_graphs(positions, torch.from_numpy(mask), self.graph)
+            if compiled is not None:
+                mu, sigma, rho = compiled(nodes.numpy(), graphs.numpy(), mask)
+                return forecast_from_gaussians(mu, sigma, rho, history[:, -1], mask)
+        with torch.inference_mode():
             valid = None if everyone else torch.from_numpy(mask)
             raw = self.fused_model()(nodes.permute(0, 3, 1, 2), graphs, valid)
-            mu, sigma, rho = gaussian_parameters(raw)
-        return forecast_from_gaussians(mu.numpy(), sigma.numpy(), rho.numpy(), history[:, -1], mask)
+            mean, std, corr = gaussian_parameters(raw)
+        return forecast_from_gaussians(
+            mean.numpy(), std.numpy(), corr.numpy(), history[:, -1], mask
+        )
 
 
 @register_forecaster("gnn_loop")

@@ -61,3 +61,31 @@ def test_paired_test_counts_the_discordant_episodes_of_the_same_seeds():
     assert "p = 1)" in _paired(ours, ours)
     # a longer cell is compared on the episodes both ran
     assert "same 17 test episodes" in _paired(cell([True] * 30), theirs)
+
+
+def test_study_check_reproduces_a_committed_cell():
+    from crowdnav_geo.policies.study_check import check_cell
+
+    cell = study.Cell("CrowdNav", "goal", "none")
+    stored = study.load_cell(cell)
+    assert stored is not None, "the committed study cells ship with the checkout"
+    found = check_cell(cell.key, stored, episodes=3)
+    assert found == {
+        "cell": cell.key,
+        "episodes": 3,
+        "same_outcome": 3,
+        "same_steps": 3,
+        "identical": 3,
+        "largest_difference": 0.0,
+    }
+
+
+def test_study_check_counts_what_differs():
+    from crowdnav_geo.policies.study_check import compare_episodes
+
+    base = {"success": True, "collision": False, "timeout": False, "steps": 10, "nav_time": 2.5}
+    moved = {**base, "nav_time": 2.5 + 1e-9}
+    failed = {**base, "success": False, "collision": True, "steps": 7}
+    found = compare_episodes([base, base, base], [base, moved, failed])
+    assert found["same_outcome"] == 2 and found["same_steps"] == 2 and found["identical"] == 1
+    assert 0.0 < found["largest_difference"] < 1e-8
