@@ -6,9 +6,12 @@ import numpy as np
 
 from crowdnav_geo.envs.config import RewardConfig
 from crowdnav_geo.envs.forecasting import HumanForecast
+from crowdnav_geo.envs.reward_numba import load_intrusion_kernel
 from crowdnav_geo.envs.state import CrowdState
 
 REWARD_TERMS = ("success", "collision", "discomfort", "progress", "intrusion", "time")
+#: Forecast dtypes the compiled intrusion term takes (the learned forecasters' float32, float64).
+_KERNEL_MEANS = (np.dtype(np.float32), np.dtype(np.float64))
 
 
 def intrusion_term(state: CrowdState, forecast: HumanForecast) -> float:
@@ -22,6 +25,17 @@ def intrusion_term(state: CrowdState, forecast: HumanForecast) -> float:
     """
     if not np.count_nonzero(forecast.mask):  # any(), minus its overhead
         return 0.0
+    kernel = load_intrusion_kernel()
+    mean, radii = forecast.mean, state.human_radii
+    if kernel is not None and mean.dtype in _KERNEL_MEANS and radii.dtype == np.float64:
+        x, y = state.robot_position
+        step = kernel(mean, forecast.mask, radii, float(state.robot_radius), float(x), float(y))
+        return 0.0 if step < 0 else -(0.5 ** (step + 1))
+    return numpy_intrusion_term(state, forecast)
+
+
+def numpy_intrusion_term(state: CrowdState, forecast: HumanForecast) -> float:
+    """:func:`intrusion_term` in whole-array numpy passes (the compiled kernel's model)."""
     offsets = forecast.mean - state.robot_position  # [12, H, 2]; masked slots are far away below
     limit = np.where(forecast.mask, state.human_radii + state.robot_radius, -1.0)
     inside = np.einsum("khi,khi->kh", offsets, offsets) < limit * np.abs(limit)  # [12, H]
