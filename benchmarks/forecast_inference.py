@@ -3,8 +3,9 @@
 Targets: <= 1 ms single scene, <= 5 ms for 64 scenes; the reference takes 14 ms for the
 graph plus 0.3 ms for the forward pass of one scene (timed beside ours by
 ``benchmarks/peers/stgcnn_speed.py``). Columns: the whole ``predict`` call, and the parts it is
-made of (the graph it builds, the network it runs: the compiled one where numba is installed),
-and the BatchNorm-folded torch network beside it. Runs in a few seconds; ``uptime``'s
+made of (the graph it builds, the network it runs: the compiled one where numba is installed, for
+calls of up to ``compiled_max_slots`` scenes x pedestrians), and the BatchNorm-folded torch network
+beside it. Runs in a few seconds; ``uptime``'s
 load is printed beside each row.
 """
 
@@ -73,7 +74,7 @@ def main() -> None:
                 torch_ms = (
                     timed(lambda n=nodes, a=adjacency, f=fused: f(n, a, None), args.repeats) * 1e3
                 )
-            if compiled is None:
+            if not gnn.uses_compiled_network(batch * peds):  # type: ignore[attr-defined]
                 net_ms = torch_ms
             else:
                 arrays = (step_displacements(tensor).numpy(), adjacency.numpy(), mask.numpy())
@@ -104,7 +105,7 @@ def main() -> None:
                     "predict_ms_p90": float(np.percentile(full, 90)),
                     "graph_ms_median": float(np.median(graph_ms)),
                     "network_ms_median": float(np.median(net_ms)),
-                    "network": "compiled" if compiled is not None else "torch",
+                    "network": "torch" if net_ms is torch_ms else "compiled",
                     "torch_network_ms_median": float(np.median(torch_ms)),
                     "target_ms": target,
                     "reference_ms": reference,

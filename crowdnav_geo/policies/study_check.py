@@ -6,17 +6,21 @@ whose key starts with an ``--only`` prefix) with this checkout's code, and print
 many episodes came out the same: the same outcome (success, collision or timeout), the same
 number of steps, an identical summary, and the largest difference of a numeric metric between
 episodes of the same length. Use it to check that a checkout reproduces the committed study, or
-how much a change that alters arithmetic (not logic) moves it. Nothing is written.
+how much a change that alters arithmetic (not logic) moves it. ``--out FILE`` also writes the
+table (markdown, atomically); the stored cells are never changed.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import sys
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 from crowdnav_geo.envs.metrics import json_ready
+from crowdnav_geo.io import atomic_write_text
 from crowdnav_geo.policies.evaluation import evaluate_policy
 from crowdnav_geo.policies.study import FIRST_SEED, all_cells, load_cell
 
@@ -72,6 +76,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=200, help="episodes re-run per cell")
     parser.add_argument("--only", nargs="*", default=None, help="cell keys (prefix match)")
+    parser.add_argument("--out", type=Path, default=None, help="also write the table here")
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
@@ -91,7 +96,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error("no stored cell matches")
     headers = ["cell", "episodes", "same outcome", "same steps", "identical", "largest diff"]
     lines = [headers, ["---"] * len(headers), *rows]
-    print("\n".join("| " + " | ".join(line) + " |" for line in lines))
+    table = "\n".join("| " + " | ".join(line) + " |" for line in lines)
+    print(table)
+    if args.out is not None:
+        command = "python -m crowdnav_geo.policies.study_check " + " ".join(argv or sys.argv[1:])
+        text = f"# Study cells re-run\n\n`{command}`, first seed {FIRST_SEED}.\n\n{table}\n"
+        atomic_write_text(args.out, text)
     return 0
 
 
