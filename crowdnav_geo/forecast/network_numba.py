@@ -75,6 +75,7 @@ def _network_kernel(
     grid_b = np.zeros((channels, planes), np.float32)
     grid_c = np.zeros((channels, planes), np.float32)
     raw = np.empty((pred, hidden, peds), np.float32)
+    values = np.empty(5, np.float32)  # one pedestrian's raw parameters at one step
     stride = peds + 2
     first = stride + 1  # the interior span of a padded plane: rows 1..hidden, from column 1
     span = (hidden - 1) * stride + peds
@@ -198,7 +199,6 @@ def _network_kernel(
         raw_flat = raw.reshape(pred * hidden * peds)
         for p in range(pred):
             for v in range(peds):
-                values = np.empty(5, np.float32)
                 for c in range(5):
                     if permute:
                         values[c] = raw[p, c, v]
