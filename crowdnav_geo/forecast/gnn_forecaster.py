@@ -226,17 +226,19 @@ class GNNForecaster(Forecaster):
 
     def uses_compiled_network(self, slots: int) -> bool:
         """Whether a call with ``slots`` scenes x pedestrians runs the compiled network."""
-        return (
-            self.compiled_network
-            and slots <= self.compiled_max_slots
-            and self.compiled_model() is not None
-        )
+        return self._network_for(slots) is not None
+
+    def _network_for(self, slots: int) -> CompiledSTGCNN | None:
+        """The compiled copy if a call of ``slots`` scenes x pedestrians runs it, else None."""
+        if not self.compiled_network or slots > self.compiled_max_slots:
+            return None
+        return self._inference_copies().compiled
 
     def _predict_batch(self, history: np.ndarray, mask: np.ndarray) -> Forecast:
         if self.model.training:  # checked, not reset every call: .eval() walks all modules
             self.model.eval()
         everyone = bool(mask.all())  # the env's common case: the network skips its masking
-        compiled = self.compiled_model() if self.uses_compiled_network(mask.size) else None
+        compiled = self._network_for(mask.size)
         if self.numpy_graphs and numpy_graph_supported(self.graph):
             steps = np.zeros_like(history)
             np.subtract(history[:, 1:], history[:, :-1], out=steps[:, 1:])
