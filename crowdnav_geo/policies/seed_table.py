@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import statistics
+import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -117,7 +119,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="a recipe's label, then one result file (card.json or study cell) per seed",
     )  # fmt: skip
     parser.add_argument("--out", type=Path, default=None, help="also write the table here")
-    args = parser.parse_args(argv)
+    argv_list = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(argv_list)
     groups: dict[str, list[dict[str, Any]]] = {}
     for label, *paths in args.group:
         if not paths:
@@ -129,7 +132,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(str(error))
     print(table)
     if args.out is not None:
-        atomic_write_text(args.out, table + "\n")
+        command = shlex.join(["python", "-m", "crowdnav_geo.policies.seed_table", *argv_list])
+        atomic_write_text(
+            args.out, f"# Trained agents over training seeds\n\n`{command}`\n\n{table}\n"
+        )
     return 0
 
 
