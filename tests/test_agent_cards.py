@@ -1,4 +1,4 @@
-"""The shipped agents' cards: a command that pastes into a shell, honest and quoted evaluations."""
+"""Agent cards, shipped and replicates: a command that pastes into a shell, quoted evaluations."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ import pytest
 from crowdnav_geo.envs.metrics import wilson_interval
 
 REPO = Path(__file__).resolve().parents[1]
-CARDS = sorted(REPO.glob("agents/*/card.json"))
+#: The shipped agents, and the replicates (other training seeds of a shipped recipe).
+CARDS = sorted(REPO.glob("agents/*/card.json")) + sorted(REPO.glob("agents/replicates/*/card.json"))
 
 
 def _train_ppo_parser():  # type: ignore[no-untyped-def]
