@@ -126,6 +126,12 @@ def output_folder(path: str | os.PathLike[str]) -> Path:
     return folder
 
 
+def markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    """A markdown table of ``rows`` (cells already formatted) under ``header``."""
+    lines = [header, ["---"] * len(header), *rows]
+    return "\n".join("| " + " | ".join(line) + " |" for line in lines)
+
+
 def command_line(script: str, argv: Sequence[str] | None = None) -> str:
     """The shell command that ran ``script`` with ``argv`` (default ``sys.argv[1:]``), quoted."""
     return shlex.join(["python", script, *(sys.argv[1:] if argv is None else argv)])

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
 import statistics
 import sys
 from collections.abc import Mapping, Sequence
@@ -22,6 +21,7 @@ from typing import Any
 
 from crowdnav_geo.errors import ConfigError
 from crowdnav_geo.io import atomic_write_text
+from crowdnav_geo.scripting import command_line, markdown_table
 
 METRICS = ("success_rate", "collision_rate", "intrusion_ratio")
 
@@ -92,23 +92,29 @@ def seed_table(groups: Mapping[str, Sequence[dict[str, Any]]]) -> str:
     summary = summarise(groups)
     columns = ["recipe", "training seed", "success [95 % CI]", "collision [95 % CI]"]
     columns += ["intrusion", "episodes (first seed)"]
-    lines = ["| " + " | ".join(columns) + " |", "|---" * len(columns) + "|"]
+    rows: list[list[str]] = []
     for label, results in groups.items():
         for r in results:
             m = r["metrics"]
-            lines.append(
-                f"| {label} | {r['seed']} | {_interval(m, 'success_rate')} | "
-                f"{_interval(m, 'collision_rate')} | {100 * m['intrusion_ratio']:.1f} % | "
-                f"{r['episodes']} ({r['first_seed']}) |"
+            success, collision = _interval(m, "success_rate"), _interval(m, "collision_rate")
+            intrusion, test_set = (
+                f"{100 * m['intrusion_ratio']:.1f} %",
+                f"{r['episodes']} ({r['first_seed']})",
             )
+            rows.append([label, str(r["seed"]), success, collision, intrusion, test_set])
     for label, row in summary.items():
         s, c, i = (row[k] for k in METRICS)
-        lines.append(
-            f"| {label}, mean ± std over {len(row['seeds'])} seeds | {row['seeds']} | "
-            f"{s[0]:.3f} ± {s[1]:.3f} | {c[0]:.3f} ± {c[1]:.3f} | "
-            f"{100 * i[0]:.1f} ± {100 * i[1]:.1f} % | - |"
+        rows.append(
+            [
+                f"{label}, mean ± std over {len(row['seeds'])} seeds",
+                str(row["seeds"]),
+                f"{s[0]:.3f} ± {s[1]:.3f}",
+                f"{c[0]:.3f} ± {c[1]:.3f}",
+                f"{100 * i[0]:.1f} ± {100 * i[1]:.1f} %",
+                "-",
+            ]
         )
-    return "\n".join(lines)
+    return markdown_table(columns, rows)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -119,8 +125,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="a recipe's label, then one result file (card.json or study cell) per seed",
     )  # fmt: skip
     parser.add_argument("--out", type=Path, default=None, help="also write the table here")
-    argv_list = list(sys.argv[1:] if argv is None else argv)
-    args = parser.parse_args(argv_list)
+    args = parser.parse_args(argv)
     groups: dict[str, list[dict[str, Any]]] = {}
     for label, *paths in args.group:
         if not paths:
@@ -132,7 +137,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(str(error))
     print(table)
     if args.out is not None:
-        command = shlex.join(["python", "-m", "crowdnav_geo.policies.seed_table", *argv_list])
+        command = command_line(
+            "-m", ["crowdnav_geo.policies.seed_table", *(sys.argv[1:] if argv is None else argv)]
+        )
         atomic_write_text(
             args.out, f"# Trained agents over training seeds\n\n`{command}`\n\n{table}\n"
         )

@@ -146,6 +146,13 @@ def all_cells() -> list[Cell]:
     return agents + cells
 
 
+def selected_cells(cells: Sequence[Cell], only: Sequence[str] | None) -> list[Cell]:
+    """The cells whose key starts with one of the ``only`` prefixes (all of them for None)."""
+    if only is None:
+        return list(cells)
+    return [cell for cell in cells if any(cell.key.startswith(prefix) for prefix in only)]
+
+
 def load_cell(cell: Cell) -> dict[str, Any] | None:
     """The stored result of ``cell``, or None."""
     path = CELL_DIR / f"{cell.key}.json"
@@ -524,9 +531,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     cells = all_cells()
     if not args.report_only:
-        for cell in cells:
-            if args.only is not None and not any(cell.key.startswith(p) for p in args.only):
-                continue
+        for cell in selected_cells(cells, args.only):
             episodes = args.agent_episodes if cell.agent else args.episodes
             stored = load_cell(cell)
             if stored is not None and stored["episodes"] >= episodes:

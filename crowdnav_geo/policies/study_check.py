@@ -22,7 +22,8 @@ from typing import Any
 from crowdnav_geo.envs.metrics import json_ready
 from crowdnav_geo.io import atomic_write_text
 from crowdnav_geo.policies.evaluation import evaluate_policy
-from crowdnav_geo.policies.study import FIRST_SEED, all_cells, load_cell
+from crowdnav_geo.policies.study import FIRST_SEED, all_cells, load_cell, selected_cells
+from crowdnav_geo.scripting import command_line, markdown_table
 
 OUTCOMES = ("success", "collision", "timeout")
 
@@ -82,9 +83,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
     torch.set_num_threads(1)
     rows = []
-    for cell in all_cells():
-        if args.only is not None and not any(cell.key.startswith(p) for p in args.only):
-            continue
+    for cell in selected_cells(all_cells(), args.only):
         stored = load_cell(cell)
         if stored is None:
             continue
@@ -95,11 +94,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not rows:
         parser.error("no stored cell matches")
     headers = ["cell", "episodes", "same outcome", "same steps", "identical", "largest diff"]
-    lines = [headers, ["---"] * len(headers), *rows]
-    table = "\n".join("| " + " | ".join(line) + " |" for line in lines)
+    table = markdown_table(headers, rows)
     print(table)
     if args.out is not None:
-        command = "python -m crowdnav_geo.policies.study_check " + " ".join(argv or sys.argv[1:])
+        command = command_line(
+            "-m", ["crowdnav_geo.policies.study_check", *(sys.argv[1:] if argv is None else argv)]
+        )
         text = f"# Study cells re-run\n\n`{command}`, first seed {FIRST_SEED}.\n\n{table}\n"
         atomic_write_text(args.out, text)
     return 0
