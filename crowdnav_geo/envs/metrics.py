@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -457,6 +457,49 @@ def wilson_interval(
     centre = (p + z * z / (2.0 * trials)) / denominator
     half = z * math.sqrt(p * (1.0 - p) / trials + z * z / (4.0 * trials * trials)) / denominator
     return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def mcnemar_exact(only_a: int, only_b: int) -> float:
+    """Exact two-sided McNemar p-value from the discordant pairs of a paired comparison.
+
+    Args:
+        only_a: Paired episodes that ``a`` solved and ``b`` did not.
+        only_b: Paired episodes that ``b`` solved and ``a`` did not.
+
+    Returns:
+        ``min(1, 2 * P(X <= min(only_a, only_b)))`` for ``X ~ Binomial(only_a + only_b, 1/2)``;
+        1.0 without discordant pairs.
+
+    Example:
+        >>> round(mcnemar_exact(35, 13), 4)
+        0.0021
+    """
+    if only_a < 0 or only_b < 0:
+        raise ValueError(f"mcnemar_exact needs counts >= 0, got {only_a} and {only_b}")
+    discordant = only_a + only_b
+    if not discordant:
+        return 1.0
+    tail = sum(math.comb(discordant, k) for k in range(min(only_a, only_b) + 1))
+    return min(1.0, 2.0 * tail / 2.0**discordant)
+
+
+def paired_outcomes(
+    a: Sequence[Mapping[str, Any]], b: Sequence[Mapping[str, Any]], key: str = "success"
+) -> tuple[int, int, int, float]:
+    """Compare two runs episode by episode (episode ``i`` of both from the same seed).
+
+    Args:
+        a: Per-episode summaries of one policy (each with a boolean ``key``).
+        b: The other's, over the same seeds in the same order (the shorter sets the count).
+        key: The outcome compared (``success``, ``collision``, ...).
+
+    Returns:
+        ``(paired episodes, only in a, only in b, exact McNemar p)``.
+    """
+    count = min(len(a), len(b))
+    only_a = sum(1 for x, y in zip(a[:count], b[:count], strict=True) if x[key] and not y[key])
+    only_b = sum(1 for x, y in zip(a[:count], b[:count], strict=True) if y[key] and not x[key])
+    return count, only_a, only_b, mcnemar_exact(only_a, only_b)
 
 
 TABLE_COLUMNS = (

@@ -78,6 +78,12 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         "--seed", type=int, default=None, help="first seed (default: the id's test set, 10000)"
     )
     evaluate.add_argument("--json", action="store_true", help="print the result as JSON")
+    evaluate.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="also write the result, with every episode's outcome, to this JSON file",
+    )
     evaluate.add_argument("--no-progress", action="store_true", help="no progress bar")
     evaluate.set_defaults(func=run_evaluate)
 
@@ -163,6 +169,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     """Evaluate and print the table (or JSON)."""
     import crowdnav_geo  # noqa: F401
     from crowdnav_geo.envs.metrics import json_ready
+    from crowdnav_geo.io import atomic_write_json
     from crowdnav_geo.policies.evaluation import evaluate_policy, interval_table
 
     if args.episodes < 1:
@@ -181,8 +188,11 @@ def run_evaluate(args: argparse.Namespace) -> int:
         forecaster=args.forecaster,
         progress=not args.no_progress and not args.json,
     )
+    result = {**result, "per_episode": [json_ready(e) for e in result["per_episode"]]}
+    if args.out is not None:
+        command = shlex.join(["crowdgeo", "policy", "evaluate", *sys.argv[3:]])
+        atomic_write_json(args.out, {**result, "command": command})
     if args.json:
-        result = {**result, "per_episode": [json_ready(e) for e in result["per_episode"]]}
         print(json.dumps(result, indent=2))
         return 0
     forecaster = result["config"].get("forecast", {}).get("name", "env default")

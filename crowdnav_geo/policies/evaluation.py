@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -178,13 +178,24 @@ def first_test_seed(env_id: str, seed: int | None) -> int:
     return TEST_SEEDS.get(env_id, (0, 0))[0]
 
 
-def resolve_policy(
-    policy: Any, env_id: str, config: Mapping[str, Any]
-) -> tuple[Policy, str, dict[str, Any]]:
-    """A callable for ``policy`` (planner name, Planner, agent dir/name or callable).
+class ResolvedPolicy(NamedTuple):
+    """What :func:`resolve_policy` makes of a policy argument.
 
-    Returns:
-        ``(callable, label, config)``: an agent's config is its card's, updated by ``config``.
+    Attributes:
+        act: ``observation -> action``.
+        label: Its name in tables (a planner's name, an agent folder's name).
+        config: The env config to run it with (an agent's card's, updated by the overrides).
+        training_seed: An agent's training seed from its card; None for planners and callables.
+    """
+
+    act: Policy
+    label: str
+    config: dict[str, Any]
+    training_seed: int | None = None
+
+
+def resolve_policy(policy: Any, env_id: str, config: Mapping[str, Any]) -> ResolvedPolicy:
+    """A callable for ``policy`` (planner name, Planner, agent dir/name or callable).
 
     Raises:
         ConfigError: an unknown planner name, or an agent that does not match ``env_id``.
@@ -193,11 +204,11 @@ def resolve_policy(
     from crowdnav_geo.policies.planners import PLANNERS, Planner, available_planners, make_planner
 
     if isinstance(policy, Planner):
-        return policy, policy.name, dict(config)
+        return ResolvedPolicy(policy, policy.name, dict(config))
     if isinstance(policy, (str, Path)):
         text = str(policy)
         if text in available_planners() or (isinstance(policy, str) and text in PLANNERS):
-            return make_planner(text), text, dict(config)
+            return ResolvedPolicy(make_planner(text), text, dict(config))
         from crowdnav_geo.policies.training import agent_policy, find_agent
 
         folder = find_agent(text)
@@ -205,9 +216,17 @@ def resolve_policy(
             make_planner(text)  # raises the unknown-planner error with suggestions
         assert folder is not None
         act, card = agent_policy(folder, env_id, config)
-        return act, folder.name, {**card["config"], **dict(config)}
+        seed = card.get("seed")
+        return ResolvedPolicy(
+            act,
+            folder.name,
+            {**card["config"], **dict(config)},
+            None if seed is None else int(seed),
+        )
     if callable(policy):
-        return policy, getattr(policy, "__name__", type(policy).__name__), dict(config)
+        return ResolvedPolicy(
+            policy, getattr(policy, "__name__", type(policy).__name__), dict(config)
+        )
     raise ConfigError(f"cannot evaluate {policy!r}: not a planner, an agent or a callable")
 
 
@@ -235,7 +254,8 @@ def evaluate_policy(
         progress: Show a progress bar (tqdm).
 
     Returns:
-        ``{"env_id", "policy", "episodes", "first_seed", "config", "metrics", "per_episode"}``;
+        ``{"env_id", "policy", "training_seed", "episodes", "first_seed", "config", "metrics",
+        "per_episode"}`` (``training_seed``: an agent's, from its card; None otherwise);
         ``metrics`` is :func:`aggregate_episodes` plus ``success_ci``/``collision_ci``/
         ``timeout_ci`` (95 % Wilson), NaN as None.
 
@@ -253,7 +273,7 @@ def evaluate_policy(
     overrides = dict(config or {})
     if forecaster is not None:
         overrides["forecast"] = {**overrides.get("forecast", {}), "name": forecaster}
-    act, label, overrides = resolve_policy(policy, env_id, overrides)
+    act, label, overrides, training_seed = resolve_policy(policy, env_id, overrides)
     first = first_test_seed(env_id, seed)
     env = gym.make(env_id, config=overrides)
     indices: Any = range(episodes)
@@ -269,6 +289,7 @@ def evaluate_policy(
     return {
         "env_id": env_id,
         "policy": label,
+        "training_seed": training_seed,
         "episodes": episodes,
         "first_seed": first,
         "config": overrides,

@@ -2,11 +2,15 @@
 
 ``python -m crowdnav_geo.policies.seed_table --group LABEL RESULT [RESULT ...] [--group ...]
 [--out FILE]`` reads, for every agent of a group (one recipe, several training seeds), a stored
-test result: an agent's ``card.json`` (its ``eval``) or a navigation-study cell
-(``docs/results/navigation/<cell>.json``). It prints one row per result (success, collision and
-their 95 % Wilson intervals, intrusion, episodes, first test seed) and one row per group with the
-mean ± sample standard deviation over its seeds. Results of one table must share a test set
-(the same first seed and episode count): otherwise it stops with an error that names them.
+test result: an agent's ``card.json`` (its ``eval``), a navigation-study cell
+(``docs/results/navigation/<cell>.json``) or the file ``crowdgeo policy evaluate --out`` writes.
+It prints one row per result (success, collision and their 95 % Wilson intervals, intrusion,
+episodes, first test seed) and one row per group with the mean ± sample standard deviation over
+its seeds. Where the first group and another both have every episode's outcome for a training
+seed (study cells and ``evaluate --out`` files do; cards do not), a second table pairs them
+episode by episode: the episodes only one of them solved (or collided in), with the exact
+McNemar p-value. Results of one table must share a test set (the same first seed and episode
+count): otherwise it stops with an error that names them.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from crowdnav_geo.envs.metrics import paired_outcomes
 from crowdnav_geo.errors import ConfigError
 from crowdnav_geo.io import atomic_write_text
 from crowdnav_geo.scripting import command_line, markdown_table
@@ -27,7 +32,10 @@ METRICS = ("success_rate", "collision_rate", "intrusion_ratio")
 
 
 def read_result(path: Path) -> dict[str, Any]:
-    """``{"source", "seed", "episodes", "first_seed", "metrics"}`` of a card or a study cell.
+    """``{"source", "seed", "episodes", "first_seed", "metrics", "per_episode"}`` of a result.
+
+    ``path`` is an agent card, a study cell or an ``evaluate --out`` file; ``per_episode`` is
+    None where the file keeps no per-episode outcomes (cards).
 
     Raises:
         ConfigError: an unreadable file, or one with no test result.
@@ -39,18 +47,24 @@ def read_result(path: Path) -> dict[str, Any]:
     result = data.get("eval") if "eval" in data else data
     if not isinstance(result, Mapping) or "metrics" not in result:
         raise ConfigError(f"{path}: holds no test result (an agent card without eval?)")
-    seed = data.get("seed")
+    seed = data.get("seed", data.get("training_seed"))
     if seed is None and "policy" in data:  # a study cell: the agent's own card has the seed
         from crowdnav_geo.policies.training import AGENTS_DIR
 
         card = AGENTS_DIR / str(data["policy"]) / "card.json"
         seed = json.loads(card.read_text(encoding="utf-8")).get("seed") if card.exists() else None
+    episodes = result.get("per_episode")
+    if episodes is not None and len(episodes) != int(result["episodes"]):
+        raise ConfigError(
+            f"{path}: {len(episodes)} per-episode outcomes for {result['episodes']} episodes"
+        )
     return {
         "source": str(path),
         "seed": seed,
         "episodes": int(result["episodes"]),
         "first_seed": int(result["first_seed"]),
         "metrics": dict(result["metrics"]),
+        "per_episode": episodes,
     }
 
 
@@ -117,6 +131,36 @@ def seed_table(groups: Mapping[str, Sequence[dict[str, Any]]]) -> str:
     return markdown_table(columns, rows)
 
 
+def paired_table(groups: Mapping[str, Sequence[dict[str, Any]]]) -> str | None:
+    """The first group against each other one, per training seed both have per episode.
+
+    Returns:
+        A markdown table (success and collision: the episodes only one side had, exact McNemar
+        p), or None when no seed of the first group has a partner with per-episode outcomes.
+    """
+    labels = list(groups)
+    if len(labels) < 2:
+        return None
+    base = {r["seed"]: r for r in groups[labels[0]] if r["per_episode"] is not None}
+    columns = ["comparison", "training seed", "paired episodes"]
+    columns += ["success only in first / only in second (p)"]
+    columns += ["collision only in first / only in second (p)"]
+    rows = []
+    for label in labels[1:]:
+        for other in groups[label]:
+            mine = base.get(other["seed"])
+            if mine is None or other["per_episode"] is None:
+                continue
+            cells = []
+            for key in ("success", "collision"):
+                count, only_a, only_b, p = paired_outcomes(
+                    mine["per_episode"], other["per_episode"], key
+                )
+                cells.append(f"{only_a} / {only_b} (p = {p:.3g})")
+            rows.append([f"{labels[0]} vs {label}", str(other["seed"]), str(count), *cells])
+    return markdown_table(columns, rows) if rows else None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Print (and with ``--out`` write) the table of the given groups."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -135,6 +179,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         table = seed_table(groups)
     except ConfigError as error:
         parser.error(str(error))
+    paired = paired_table(groups)
+    if paired is not None:
+        table += "\n\nPaired over the same test episodes:\n\n" + paired
     print(table)
     if args.out is not None:
         command = command_line(

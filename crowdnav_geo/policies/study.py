@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from crowdnav_geo.envs.metrics import aggregate_episodes, json_ready
+from crowdnav_geo.envs.metrics import aggregate_episodes, json_ready, paired_outcomes
 from crowdnav_geo.io import atomic_write_json, atomic_write_text
 from crowdnav_geo.policies.evaluation import (
     INTERVAL_COLUMNS,
@@ -440,13 +440,9 @@ def _paired(ours: dict[str, Any], theirs: dict[str, Any]) -> str:
     other start from the same scene; only the episodes that one solved and the other did not
     (the discordant pairs) carry information about the difference.
     """
-    count = min(len(ours["per_episode"]), len(theirs["per_episode"]))
-    pairs = list(zip(ours["per_episode"][:count], theirs["per_episode"][:count], strict=True))
-    only_ours = sum(1 for a, b in pairs if a["success"] and not b["success"])
-    only_theirs = sum(1 for a, b in pairs if b["success"] and not a["success"])
-    discordant = only_ours + only_theirs
-    tail = sum(math.comb(discordant, k) for k in range(min(only_ours, only_theirs) + 1))
-    p_value = min(1.0, 2.0 * tail / 2.0**discordant) if discordant else 1.0
+    count, only_ours, only_theirs, p_value = paired_outcomes(
+        ours["per_episode"], theirs["per_episode"]
+    )
     return (
         f"Paired over the same {count} test episodes: {only_ours} solved only with the "
         f"forecaster, {only_theirs} only without (exact McNemar p = {p_value:.3g})."

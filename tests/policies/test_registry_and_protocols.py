@@ -127,6 +127,21 @@ def test_evaluate_policy_reports_wilson_intervals_on_the_test_set():
         evaluate_policy("goal", "CrowdGeo-CrowdNav-v0", episodes=0)
 
 
+def test_cli_evaluate_out_keeps_every_episode_and_the_command(tmp_path, capsys):
+    out = tmp_path / "result.json"
+    argv = ["policy", "evaluate", "--planner", "goal", "--episodes", "2", "--no-progress"]
+    assert main([*argv, "--forecaster", "none", "--out", str(out)]) == 0
+    capsys.readouterr()
+    data = json.loads(out.read_text())
+    assert data["episodes"] == 2 and len(data["per_episode"]) == 2
+    assert data["training_seed"] is None and data["first_seed"] == 10_000
+    assert {"success", "collision"} <= set(data["per_episode"][0])
+    direct = evaluate_policy("goal", "CrowdGeo-CrowdNav-v0", episodes=2, forecaster="none")
+    assert [e["success"] for e in data["per_episode"]] == [
+        e["success"] for e in direct["per_episode"]
+    ]
+
+
 def test_cli_bad_input_is_a_clean_error(capsys):
     assert main(["policy", "evaluate", "--planner", "predictiv", "--episodes", "1"]) == 2
     assert "Did you mean 'predictive'" in capsys.readouterr().err
