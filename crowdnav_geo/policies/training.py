@@ -447,6 +447,9 @@ def read_card(agent_dir: str | Path) -> dict[str, Any]:
 def load_agent(agent_dir: str | Path) -> tuple[Any, dict[str, Any]]:
     """Load ``agent_dir/model.zip`` with the SB3 algorithm its card names, and the card.
 
+    Sets ``torch.set_num_threads(1)``, as training does: the policy is a small network, which
+    runs fastest on one thread, and its actions then do not depend on the machine's core count.
+
     Raises:
         CheckpointError: Missing files, a card without ``env_id`` or naming an unregistered one,
             or a ``model.zip`` that is not a loadable SB3 archive (corrupt or truncated).
@@ -464,6 +467,9 @@ def load_agent(agent_dir: str | Path) -> tuple[Any, dict[str, Any]]:
     model_path = folder / "model.zip"
     if not zipfile.is_zipfile(model_path):
         raise CheckpointError(f"{model_path}: not a zip archive (corrupt or truncated model)")
+    import torch
+
+    torch.set_num_threads(1)
     try:
         model = cls.load(model_path, device="cpu", custom_objects=_custom(card.get("extractor")))
     except Exception as error:  # SB3 raises many kinds on a damaged archive

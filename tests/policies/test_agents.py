@@ -31,6 +31,18 @@ def test_agent_card_loads_and_runs(card_path):
     env.close()
 
 
+def test_loading_an_agent_runs_torch_on_one_thread():
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        load_agent(CARDS[0].parent)
+        assert torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)
+
+
 def test_missing_agent_files_are_reported(tmp_path):
     with pytest.raises(CheckpointError, match=r"card\.json"):
         load_agent(tmp_path)
