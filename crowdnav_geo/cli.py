@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import shlex
 import sys
 from collections.abc import Sequence
 
@@ -50,7 +51,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     a file that cannot be read or written (:class:`OSError`) in one such message and exit code 1.
     """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    words = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(words)
+    # the command as typed, for cards and result files (whether from a shell or from main(argv))
+    args.command_line = shlex.join(["crowdgeo", *words])
     try:
         code = args.func(args)
     except CrowdGeoError as error:

@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -164,10 +162,6 @@ def _json_arg(option: str, text: str) -> Any:
         raise ConfigError(f"{option}: not valid JSON ({error}): {text!r}") from error
 
 
-def _command() -> str:
-    return shlex.join(["crowdgeo", *sys.argv[1:]])
-
-
 def _print(payload: Any, as_json: bool, text: str) -> None:
     print(json.dumps(payload, indent=2, sort_keys=True) if as_json else text)
 
@@ -229,7 +223,7 @@ def _train(args: argparse.Namespace) -> int:
         result,
         f"{config.scene} train ({len(train_windows)} windows)",
         f"{config.scene} val ({len(val_windows)} windows)",
-        _command(),
+        args.command_line,
         metrics,
     )
     write_card(args.out, card)
@@ -297,7 +291,7 @@ def _table(args: argparse.Namespace) -> int:
             backend=args.backend,
             address=args.address,
             seeds=args.seeds,
-            command=_command(),
+            command=args.command_line,
             progress=not args.no_progress,
         )
     results = render_table(args.models_dir, args.out, epochs=args.epochs)

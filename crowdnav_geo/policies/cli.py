@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -137,7 +135,7 @@ def run_train(args: argparse.Namespace) -> int:
     algo_kwargs = _json_object(args.algo_kwargs, "--algo-kwargs")
     name = args.name or f"{args.algo}_{args.env.lower().replace('-', '_')}_seed{args.seed}"
     out = Path(args.out) if args.out else AGENTS_DIR / name
-    command = shlex.join(["crowdgeo", "policy", "train", *sys.argv[3:]])
+    command = args.command_line
     card = train_agent(
         out,
         algo=args.algo,
@@ -190,8 +188,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     )
     result = {**result, "per_episode": [json_ready(e) for e in result["per_episode"]]}
     if args.out is not None:
-        command = shlex.join(["crowdgeo", "policy", "evaluate", *sys.argv[3:]])
-        atomic_write_json(args.out, {**result, "command": command})
+        atomic_write_json(args.out, {**result, "command": args.command_line})
     if args.json:
         print(json.dumps(result, indent=2))
         return 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shlex
 import zipfile
 
 import gymnasium as gym
@@ -135,6 +136,10 @@ def test_cli_evaluate_out_keeps_every_episode_and_the_command(tmp_path, capsys):
     data = json.loads(out.read_text())
     assert data["episodes"] == 2 and len(data["per_episode"]) == 2
     assert data["training_seed"] is None and data["first_seed"] == 10_000
+    # the command given to main, not the test runner's own argv
+    assert data["command"] == shlex.join(
+        ["crowdgeo", *argv, "--forecaster", "none", "--out", str(out)]
+    )
     assert {"success", "collision"} <= set(data["per_episode"][0])
     direct = evaluate_policy("goal", "CrowdGeo-CrowdNav-v0", episodes=2, forecaster="none")
     assert [e["success"] for e in data["per_episode"]] == [
