@@ -16,9 +16,9 @@ what it computes, from a checkout you make yourself, with five edits to a copy w
   displacements included) before any run;
 - its per-batch log lines silenced and the epoch line timed.
 
-The best-validation weights (``val_best.pth``) are then evaluated with ``crowdgeo forecast
-evaluate`` (best-of-20 ADE/FDE over sampling seeds 0-2, the mean forecast, and the test NLL), as
-the table evaluates the reference's shipped checkpoints, which are measured beside them.
+The best-validation weights (``val_best.pth``) are then evaluated as ``crowdgeo forecast
+evaluate`` does (best-of-20 ADE/FDE over sampling seeds 0-2, the mean forecast, the test NLL)
+with the validation loss our training selects by, beside the shipped checkpoints.
 
 Each run is resumable at the run level: a ``(scene, seed)`` whose ``result.json`` exists in
 ``--work`` is not run again. Runs go ``--jobs`` at a time (one core each). About 30 minutes per
@@ -40,12 +40,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 from _peers import DEFAULT_PEERS, add_to_path, load_line, markdown_table, peer_root, write_results
 
 from crowdnav_geo.data.windows import load_windows
 from crowdnav_geo.errors import ConfigError
+from crowdnav_geo.forecast import make_forecaster
 from crowdnav_geo.forecast.batches import WindowTensors
 from crowdnav_geo.forecast.checkpoint import read_weights
+from crowdnav_geo.forecast.evaluate import evaluate
 from crowdnav_geo.forecast.train import validation_loss
 from crowdnav_geo.io import atomic_write_json
 from crowdnav_geo.scripting import command_line, output_folder, run_script, script_parser
@@ -91,7 +94,6 @@ EDITS = (
     (
         "args = parser.parse_args()",
         "parser.add_argument('--seed', type=int, default=0)\n"
-        "parser.add_argument('--max_epochs_run', type=int, default=None)\n"
         "args = parser.parse_args()\ntorch.set_num_threads(1)\ntorch.manual_seed(args.seed)\n"
         "np.random.seed(args.seed)\nimport random; random.seed(args.seed)\n"
         "import time as _t; _t0=_t.time()",
@@ -123,8 +125,6 @@ def patched_train_script(root: Path) -> str:
 
 def check_fast_graphs(root: Path, trials: int = 200) -> None:
     """Raise unless the vectorised builder equals the reference's on random windows, bit for bit."""
-    import torch
-
     add_to_path(root)
     import utils  # the reference's module (networkx < 3)
 
@@ -146,22 +146,18 @@ def check_fast_graphs(root: Path, trials: int = 200) -> None:
 
 
 def evaluate_weights(weights: Path, scene: str) -> dict[str, Any]:
-    """``crowdgeo forecast evaluate --json`` on the test and validation parts, and the val loss.
+    """What ``crowdgeo forecast evaluate --weights`` gives on the test part, and the val loss.
 
     ``val_loss`` is the objective our training selects weights by (the mean over validation
     windows of each window's mean NLL, ``train.validation_loss``), so it compares with the
     ``best_val_loss`` of our runs' cards.
     """
-    out: dict[str, Any] = {}
-    for part in ("test", "val"):
-        command = [sys.executable, "-m", "crowdnav_geo.cli", "forecast", "evaluate"]
-        command += ["--scene", scene, "--part", part, "--weights", str(weights), "--json"]
-        done = subprocess.run(command, capture_output=True, text=True, check=True)
-        out[part] = json.loads(done.stdout)
+    torch.set_num_threads(1)
+    forecaster = make_forecaster("gnn", checkpoint=weights)
+    test = evaluate(forecaster, load_windows(scene, "test"))
     model, graph = read_weights(weights)
     val = WindowTensors.from_windows(load_windows(scene, "val"), graph)
-    out["val_loss"] = validation_loss(model, val, batch_size=128)
-    return out
+    return {"test": test, "val_loss": validation_loss(model, val, batch_size=128)}
 
 
 def train_one(root: Path, work: Path, scene: str, seed: int, epochs: int) -> dict[str, Any]:
@@ -179,21 +175,19 @@ def train_one(root: Path, work: Path, scene: str, seed: int, epochs: int) -> dic
     (run / "train_cpu.py").write_text(patched_train_script(root))
     tag = f"ref-{scene}-s{seed}"
     log_path = run / "train.log"
-    if _last_epoch(log_path, tag) != epochs - 1:  # trained before, and only evaluation is left
+    if len(_epoch_lines(log_path, tag)) != epochs:  # unfinished: train from the start
         command = [sys.executable, "train_cpu.py", "--lr", "0.01", "--n_stgcnn", "1"]
         command += ["--n_txpcnn", "5", "--dataset", scene, "--tag", tag, "--use_lrschd"]
         command += ["--num_epochs", str(epochs), "--seed", str(seed)]
         with open(log_path, "w") as log:
             subprocess.run(command, cwd=run, stdout=log, stderr=subprocess.STDOUT, check=True)
     weights = run / "checkpoint" / tag / "val_best.pth"
-    lines = log_path.read_text().splitlines()
-    best = [line for line in lines if "min_val_epoch" in line]
-    elapsed = [line for line in lines if line.startswith(f"Epoch: {tag} :")]
+    best = [line for line in log_path.read_text().splitlines() if "min_val_epoch" in line]
     result = {
         "scene": scene,
         "seed": seed,
         "epochs": epochs,
-        "train_seconds": float(elapsed[-1].split("elapsed")[1]),
+        "train_seconds": float(_epoch_lines(log_path, tag)[-1].split("elapsed")[1]),
         "best_epoch": int(best[-1].split("'min_val_epoch':")[1].split(",")[0]),
         **evaluate_weights(weights, scene),
     }
@@ -201,12 +195,11 @@ def train_one(root: Path, work: Path, scene: str, seed: int, epochs: int) -> dic
     return result
 
 
-def _last_epoch(log: Path, tag: str) -> int | None:
-    """The last epoch (0-based) that ``train.log`` says finished, or None."""
+def _epoch_lines(log: Path, tag: str) -> list[str]:
+    """The patched script's line for each finished epoch (``Epoch: <tag> : k elapsed s``)."""
     if not log.exists():
-        return None
-    lines = [line for line in log.read_text().splitlines() if line.startswith(f"Epoch: {tag} :")]
-    return int(lines[-1].split(":")[2].split()[0]) if lines else None
+        return []
+    return [line for line in log.read_text().splitlines() if line.startswith(f"Epoch: {tag} :")]
 
 
 def _cell(metrics: dict[str, Any]) -> str:
@@ -327,9 +320,9 @@ def main() -> None:
     preamble = (
         f"`{command_line(SCRIPT)}`: the reference's `train.py` (CPU, seeded, one thread, its graph "
         f"builder vectorised bit for bit) for {args.epochs} epochs; its best-validation weights "
-        "evaluated with `crowdgeo forecast evaluate` (best-of-20 over sampling seeds 0-2, and the "
-        "mean forecast), beside its shipped checkpoints and our Social-STGCNN row (mean and range "
-        "over training seeds, from `forecast_table.json`). Validation loss: the mean over "
+        "evaluated as `crowdgeo forecast evaluate` does (best-of-20 over sampling seeds 0-2, and "
+        "the mean forecast), beside its shipped checkpoints and our Social-STGCNN row (mean and "
+        "range over training seeds, from `forecast_table.json`). Validation loss: the mean over "
         "validation windows of each window's mean NLL, the objective both select weights by. "
         f"Load at the end: {load_line().split('load average:')[-1].strip()}."
     )
