@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
 import numpy as np
 
+from crowdnav_geo.crowd.behavior_numba import ARRIVALS, NOT_HANDLED, load_events_kernel
 from crowdnav_geo.crowd.config import CrowdConfig
 from crowdnav_geo.crowd.social_force import SocialForceModel, arrival_speeds
 from crowdnav_geo.errors import ConfigError
@@ -338,7 +339,7 @@ class GoalSeekingBehavior(HumanBehavior):
 
     def reset(self, scenario: Scenario, layout: ScenarioLayout, rng: np.random.Generator) -> None:
         """Take goals from ``layout`` and the desired speeds from :meth:`sample_speeds`."""
-        from crowdnav_geo.crowd.scenarios import Scenario
+        from crowdnav_geo.crowd.scenarios import Scenario, compiled_exit_region
 
         self.scenario = scenario
         self.num_humans = len(layout.human_starts)
@@ -361,6 +362,13 @@ class GoalSeekingBehavior(HumanBehavior):
         self._left_at = np.zeros(self.num_humans)  # [s] when the absent ones left
         self._entry = np.zeros(self.num_humans, dtype=np.complex128)  # where they come back
         self._origins = layout.human_starts[:, 0] + 1j * layout.human_starts[:, 1]  # crossing from
+        # the compiled departures and returns (see behavior_numba): fixed inputs, a scratch array
+        self._events = load_events_kernel()
+        self._exit_region = compiled_exit_region(scenario)
+        away = cfg.frame_period - 1e-9  # the threshold _leave_and_return computes
+        self._scalars = np.array([0.0, cfg.goal_tolerance, away])
+        self._listed = np.zeros(self.num_humans, dtype=np.int64)
+        self._count = np.zeros(1, dtype=np.int64)
 
     def sample_speeds(self, rng: np.random.Generator, count: int) -> np.ndarray:
         """Desired speeds ``[count]`` m/s of a new episode (default: the social-force Gaussian)."""
@@ -384,6 +392,8 @@ class GoalSeekingBehavior(HumanBehavior):
     def update(self, state: AgentState, rng: np.random.Generator) -> None:
         """Arrivals (walk through, turn or stop), departures and returns."""
         positions, velocities = state.humans
+        if self._events is not None and self._compiled_update(state, rng):
+            return
         arrived = np.abs(self.goals - positions) < self.config.goal_tolerance
         # count_nonzero: any(), minus its overhead at a few pedestrians
         if np.count_nonzero(arrived):
@@ -397,6 +407,25 @@ class GoalSeekingBehavior(HumanBehavior):
                 self.desired_speeds[arrived] = 0.0
         if self._reenters:
             self._leave_and_return(state, rng)
+
+    def _compiled_update(self, state: AgentState, rng: np.random.Generator) -> bool:
+        """:meth:`update` through the compiled kernel; False where numpy must run it instead."""
+        positions, velocities = state.humans
+        self._scalars[0] = state.time
+        args: tuple[Any, ...] = (self.goals, positions, self._present, self._passing)
+        args += (self._left_at, self.desired_speeds, self._parked, self._scalars, self._reenters)
+        args += (self._exit_region, self._listed, self._count)
+        assert self._events is not None
+        answer = self._events(*args)
+        if answer == ARRIVALS:  # walk them through in numpy, then the departures
+            arrived = self._listed[: self._count[0]].copy()
+            self._walk_through(arrived, positions, velocities)
+            answer = self._events(*args)
+        if answer == NOT_HANDLED:
+            return False
+        if self._count[0]:
+            self._reenter(self._listed[: self._count[0]].copy(), state, rng)
+        return True
 
     def _walk_through(
         self, index: np.ndarray, positions: np.ndarray, velocities: np.ndarray

@@ -72,6 +72,15 @@ class Scenario(ABC):
         """``bool [k]``: points (complex ``[k]`` m) beyond the exit margin, where walkers leave."""
         return np.zeros(len(positions), dtype=bool)
 
+    def exit_region(self) -> tuple[float, float, float] | None:
+        """``(radius, half_x, half_y)`` [m] if :meth:`outside` is "beyond any of them", else None.
+
+        A point is outside when its distance from the origin exceeds the radius, or ``|x|`` the
+        half-width, or ``|y|`` the half-height (inf where unbounded). It lets compiled code test
+        for exits; :func:`compiled_exit_region` uses it only where the same class defines both.
+        """
+        return None
+
     def make_behavior(self) -> HumanBehavior:
         """The pedestrian behaviour this scenario runs: ``config.behavior`` unless overridden."""
         from crowdnav_geo.crowd.behavior import make_behavior
@@ -133,6 +142,20 @@ def make_scenario(name: str, config: CrowdConfig | None = None) -> Scenario:
     if name not in SCENARIOS:
         raise ConfigError(f"unknown scenario {name!r}; valid: {', '.join(sorted(SCENARIOS))}")
     return SCENARIOS[name](config or CrowdConfig(scenario=name))
+
+
+def compiled_exit_region(scenario: Scenario) -> np.ndarray:
+    """``[flag, radius, half_x, half_y]`` of :meth:`Scenario.exit_region` for compiled tests.
+
+    The flag is 1 where the region stands for :meth:`Scenario.outside`: both come from the same
+    class (a subclass that redefines only ``outside`` gets flag 0, and its own test decides).
+    """
+    cls = type(scenario)
+    owner = next(c for c in cls.__mro__ if "exit_region" in vars(c))
+    region = scenario.exit_region()
+    if region is None or cls.outside is not vars(owner).get("outside"):
+        return np.zeros(4)
+    return np.array([1.0, *region], dtype=np.float64)
 
 
 def _load_builtin() -> None:
@@ -221,6 +244,11 @@ class CircleCrossingScenario(Scenario):
         lay = self.config.layout
         return np.asarray(np.abs(positions) > lay.circle_radius + lay.exit_margin)
 
+    def exit_region(self) -> tuple[float, float, float]:
+        """The circle of :meth:`outside`."""
+        lay = self.config.layout
+        return lay.circle_radius + lay.exit_margin, math.inf, math.inf
+
 
 @register_scenario
 class SquareCrossingScenario(Scenario):
@@ -293,6 +321,11 @@ class SquareCrossingScenario(Scenario):
         lay = self.config.layout
         edge = lay.square_width / 2 + lay.exit_margin
         return np.asarray((np.abs(positions.real) > edge) | (np.abs(positions.imag) > edge))
+
+    def exit_region(self) -> tuple[float, float, float]:
+        """The square of :meth:`outside`."""
+        edge = self.config.layout.square_width / 2 + self.config.layout.exit_margin
+        return math.inf, edge, edge
 
 
 def _wall_box(x0: float, x1: float, y0: float, y1: float) -> list[list[list[float]]]:
@@ -399,6 +432,11 @@ class CorridorScenario(Scenario):
         """Beyond ``exit_margin`` past either open end."""
         lay = self.config.layout
         return np.asarray(np.abs(positions.real) > lay.corridor_length / 2 + lay.exit_margin)
+
+    def exit_region(self) -> tuple[float, float, float]:
+        """The open ends of :meth:`outside`."""
+        lay = self.config.layout
+        return math.inf, lay.corridor_length / 2 + lay.exit_margin, math.inf
 
     def steering_targets(self, positions: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """Walkers outside the corridor whose goal lies in it aim into its nearer mouth first.
