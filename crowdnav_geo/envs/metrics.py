@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from crowdnav_geo.envs.config import OBS_FRAMES, PRED_FRAMES
-from crowdnav_geo.envs.forecasting import HumanForecast, current_presence
+from crowdnav_geo.envs.forecasting import HumanForecast
 from crowdnav_geo.envs.scoring_numba import MAX_PEDESTRIANS, load_scoring_kernel
 from crowdnav_geo.envs.state import CrowdState
 
@@ -322,7 +322,13 @@ def frames_seen(present: np.ndarray) -> np.ndarray:
     ``present`` is bool [T, H]; frames before a pedestrian's last absence do not count (it left
     and re-entered, see :func:`~crowdnav_geo.envs.forecasting.current_presence`).
     """
-    return current_presence(present).sum(axis=0)
+    present = np.asarray(present, dtype=bool)
+    frames = present.shape[0]
+    if present.all():  # everyone seen in every frame (the common case)
+        return np.full(present.shape[1:], frames, dtype=np.intp)
+    # the frames after the last absence are the trailing run of True (argmin: its first False)
+    latest_first = present[::-1]
+    return np.where(latest_first.all(axis=0), frames, latest_first.argmin(axis=0))
 
 
 def split_by_frames_seen(episodes: Iterable[Mapping[str, Any]]) -> dict[int, dict[str, float]]:

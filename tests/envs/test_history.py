@@ -8,7 +8,7 @@ import pytest
 
 import crowdnav_geo  # noqa: F401
 from crowdnav_geo.envs.config import make_env_config
-from crowdnav_geo.envs.forecasting import fill_history
+from crowdnav_geo.envs.forecasting import current_presence, fill_history
 from crowdnav_geo.envs.metrics import frames_seen, frames_seen_table, split_by_frames_seen
 from crowdnav_geo.errors import ConfigError
 
@@ -114,3 +114,16 @@ def test_split_table_shows_every_frames_seen_column():
     table = frames_seen_table({"cv": split})
     assert "| cv | 3.000 / 6.000 | n/a | 1.000 / 2.000 |" in table
     assert "| pairs | 2 (25.0 %) |" in table
+
+
+def test_frames_seen_counts_the_frames_after_the_last_absence():
+    rng = np.random.default_rng(4)
+    for _ in range(300):
+        present = rng.random((8, 12)) < rng.uniform(0.3, 1.0)
+        expected = current_presence(present).sum(axis=0)
+        seen = frames_seen(present)
+        assert seen.dtype == expected.dtype
+        np.testing.assert_array_equal(seen, expected)
+    everyone = np.ones((8, 4), bool)
+    assert frames_seen(everyone).tolist() == [8, 8, 8, 8]
+    assert frames_seen(np.zeros((8, 0), bool)).shape == (0,)
