@@ -77,7 +77,8 @@ def _real_array(action: Any) -> np.ndarray:
 def _two_floats(action: Any) -> tuple[float, float]:
     if type(action) is np.ndarray and action.shape == (2,) and action.dtype.kind in "fiu":
         # the usual case, a float32 array from a policy: no conversion needed before the checks
-        a0, a1 = (float(value) for value in action.tolist())
+        v0, v1 = action.tolist()
+        a0, a1 = float(v0), float(v1)
         if not (math.isfinite(a0) and math.isfinite(a1)):
             raise InvalidActionError(f"action must be finite, got {[a0, a1]}")
         return a0, a1

@@ -57,13 +57,18 @@ def check_observation(observation: Mapping[str, np.ndarray], *, step: int, agent
             per human, and the step.
     """
     # The observation types hand out views of one buffer: a single sum checks all their keys.
-    owners = [a if a.base is None else a.base for a in observation.values()]
-    first = owners[0] if owners else None
-    if all(owner is first for owner in owners):
-        owners = owners[:1]
-    else:
-        owners = list({id(owner): owner for owner in owners}.values())
-    if all(_finite(owner) for owner in owners):
+    first, shared = None, True
+    for array in observation.values():
+        owner = array if array.base is None else array.base
+        if first is None:
+            first = owner
+        elif owner is not first:
+            shared = False
+            break
+    if shared:
+        if first is None or _finite(first):
+            return
+    elif all(_finite(a if a.base is None else a.base) for a in observation.values()):
         return
     for key, array in observation.items():
         if _finite(array):

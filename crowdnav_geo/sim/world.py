@@ -355,11 +355,25 @@ class World:
     def teleport(self, rows: np.ndarray, positions: np.ndarray) -> None:
         """Place agents at ``positions [n, 2]`` m with zero velocity (entering, leaving)."""
         points = np.asarray(positions, dtype=np.float64).reshape(-1, 2).tolist()
-        for row, point in zip(np.asarray(rows).reshape(-1).tolist(), points, strict=True):
-            body = self._bodies[row]
-            body.position = point
-            body.velocity = (0.0, 0.0)
-            self.space.reindex_shapes_for_body(body)
+        rows_list = np.asarray(rows).reshape(-1).tolist()
+        if len(rows_list) != len(points):
+            raise ValueError(f"{len(rows_list)} rows for {len(points)} positions")
+        calls = _TELEPORT_CALLS
+        if calls is None:  # pymunk's public API (another pymunk build)
+            for row, point in zip(rows_list, points, strict=True):
+                body = self._bodies[row]
+                body.position = point
+                body.velocity = (0.0, 0.0)
+                self.space.reindex_shapes_for_body(body)
+            return
+        # the C calls behind those three setters, without their Python layers
+        set_position, set_velocity, reindex = calls
+        space = self.space._space
+        for row, point in zip(rows_list, points, strict=True):
+            body = self._bodies[row]._body
+            set_position(body, point)
+            set_velocity(body, (0.0, 0.0))
+            reindex(space, body)
 
     def _refresh_order(self) -> None:
         """Map pymunk's body iteration order to rows and size the batch buffers to match.
@@ -581,6 +595,19 @@ class World:
         recorder = self._recorder
         collisions, recorder.collisions = recorder.collisions, []
         return collisions
+
+
+def _teleport_calls() -> tuple[Callable[..., Any], ...] | None:
+    """The C setters of a pymunk body's position and velocity, and its shapes' reindexing."""
+    try:
+        from pymunk._chipmunk import lib
+
+        return lib.cpBodySetPosition, lib.cpBodySetVelocity, lib.cpSpaceReindexShapesForBody
+    except (ImportError, AttributeError):  # pragma: no cover - another pymunk build
+        return None
+
+
+_TELEPORT_CALLS = _teleport_calls()
 
 
 def _as_xy(values: np.ndarray) -> np.ndarray:
