@@ -62,12 +62,19 @@ class HumanBehavior(ABC):
     #: True if ``present(time)`` may change between two ``update`` calls (with the time, as a
     #: recording's tracks do); False lets the simulation check presence once per step.
     presence_follows_time: ClassVar[bool] = True
+    #: False if :meth:`kinematic` is all False in every episode (the simulation then skips it).
+    may_become_kinematic: ClassVar[bool] = True
     #: Attributes that ``update`` changes; saved and restored around a lookahead.
     mutable_state: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, config: CrowdConfig) -> None:
         self.config = config
         self.num_humans = 0
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "kinematic" in vars(cls) and "may_become_kinematic" not in vars(cls):
+            cls.may_become_kinematic = True  # its own kinematic(): the simulation must ask it
 
     @abstractmethod
     def reset(self, scenario: Scenario, layout: ScenarioLayout, rng: np.random.Generator) -> None:
@@ -327,6 +334,7 @@ class GoalSeekingBehavior(HumanBehavior):
 
     changes_presence: ClassVar[bool] = True
     presence_follows_time: ClassVar[bool] = False  # exits and entries happen in update only
+    may_become_kinematic: ClassVar[bool] = False  # every pedestrian is a dynamic body
     mutable_state: ClassVar[tuple[str, ...]] = (
         "goals",
         "desired_speeds",

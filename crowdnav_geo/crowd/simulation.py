@@ -301,8 +301,9 @@ class CrowdSimulation:
             changed_out = np.flatnonzero(~present)
             changed_in = np.zeros(0, dtype=np.int64)
         else:
-            changed_out = np.flatnonzero(previous > present)  # was present, is not (bools)
-            changed_in = np.flatnonzero(present > previous)
+            # (bool [H] -> indices; the method, minus np.flatnonzero's Python layers)
+            changed_out = (previous > present).nonzero()[0]  # was present, is not
+            changed_in = (present > previous).nonzero()[0]
         if len(changed_out):
             parked = self._behavior.parked_positions()[changed_out]  # a fresh complex array
             world.teleport(r + changed_out, parked.view(np.float64).reshape(-1, 2))
@@ -316,7 +317,8 @@ class CrowdSimulation:
         present = self._behavior.present(world.time)
         if present.tobytes() != self._present.tobytes():  # array_equal, minus its overhead
             self._apply_presence(present, previous=self._present)
-            self._sync_kinematic()
+            if self._behavior.may_become_kinematic:
+                self._sync_kinematic()
             self._positions, self._velocities = world.read_state_complex()
 
     def _sync_kinematic(self) -> None:
@@ -388,10 +390,11 @@ class CrowdSimulation:
         behavior = self._behavior
         r = self.num_robots
         behavior.update(AgentState(world.time, self._positions, self._velocities, r), self._rng)
-        if behavior.changes_presence:
+        maybe_kinematic = behavior.changes_presence and behavior.may_become_kinematic
+        if maybe_kinematic:
             self._sync_kinematic()
         kinematic = self._kinematic
-        any_kinematic = behavior.changes_presence and bool(np.count_nonzero(kinematic))
+        any_kinematic = maybe_kinematic and bool(np.count_nonzero(kinematic))
         h = cfg.physics_dt
         substeps = cfg.physics_substeps // cfg.force_updates
         horizon = h * substeps

@@ -144,3 +144,14 @@ def test_exit_region_only_where_the_class_defines_the_exit_test():
     layout = scenario.config.layout
     assert region.tolist() == [1.0, layout.circle_radius + layout.exit_margin, np.inf, np.inf]
     assert compiled_exit_region(Wider(scenario.config)).tolist() == [0.0] * 4
+
+
+def test_a_behaviour_with_its_own_kinematic_test_is_asked_every_step():
+    class Stiff(behavior.SocialForceBehavior):
+        name = "stiff_for_test"
+
+        def kinematic(self) -> np.ndarray:
+            return np.ones(self.num_humans, dtype=bool)
+
+    assert not behavior.SocialForceBehavior.may_become_kinematic
+    assert Stiff.may_become_kinematic
