@@ -136,6 +136,7 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
         self._needs_reset = True
         self._state: CrowdState | None = None
         self._forecast: HumanForecast | None = None
+        self._command = np.zeros((1, 2))  # [1, 2] m/s, rewritten every step
 
     # ------------------------------------------------------------------ building
     def _build_sim(self) -> None:
@@ -308,8 +309,11 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
                 "Cannot call env.step(): the episode has ended (or never started); call env.reset()"
             )
         vx, vy, self._heading = self._action_type.velocity(action, self._heading)
+        command = self._command  # the simulation reads it during the step (and a lookahead)
+        command[0, 0] = vx
+        command[0, 1] = vy
         try:
-            collisions = self.sim.step(np.array([[vx, vy]]))
+            collisions = self.sim.step(command)
         except SimulationError as error:
             self._needs_reset = True
             raise SimulationError(f"step {self._steps + 1}: {error}") from error
