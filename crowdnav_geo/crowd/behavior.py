@@ -398,7 +398,11 @@ class GoalSeekingBehavior(HumanBehavior):
         return self._entry
 
     def update(self, state: AgentState, rng: np.random.Generator) -> None:
-        """Arrivals (walk through, turn or stop), departures and returns."""
+        """Arrivals (walk through, turn or stop), departures and returns.
+
+        With numba, most steps go through one compiled pass (:meth:`_compiled_update`) with the
+        same results; the numpy passes below run where it cannot decide.
+        """
         positions, velocities = state.humans
         if self._events is not None and self._compiled_update(state, rng):
             return
@@ -417,7 +421,12 @@ class GoalSeekingBehavior(HumanBehavior):
             self._leave_and_return(state, rng)
 
     def _compiled_update(self, state: AgentState, rng: np.random.Generator) -> bool:
-        """:meth:`update` through the compiled kernel; False where numpy must run it instead."""
+        """:meth:`update` through the compiled kernel; False where numpy must run it instead.
+
+        Those who arrived are walked through first (in numpy), then the kernel runs again for the
+        departures. If that second run cannot decide, the numpy passes still find the same state:
+        the walked-through are passing now, and nobody else was near the goal tolerance.
+        """
         positions, velocities = state.humans
         self._scalars[0] = state.time
         args: tuple[Any, ...] = (self.goals, positions, self._present, self._passing)
