@@ -495,8 +495,9 @@ class GoalSeekingBehavior(HumanBehavior):
         starts = (entries[0][:, 0] + 1j * entries[0][:, 1]).tolist()
         goals = (entries[1][:, 0] + 1j * entries[1][:, 1]).tolist()
         cfg = self.config
-        # Python complex numbers and floats: at a few pedestrians cheaper than numpy; abs() of a
-        # complex is the same hypot as np.abs, so the test is the same to the last bit.
+        # Python complex numbers and floats: at a few pedestrians cheaper than numpy. abs() of a
+        # complex is libm's hypot, which np.abs may round differently in the last bit (numpy has
+        # its own formula on some CPUs): only an entry exactly at the gap could be decided apart.
         margin = cfg.human_radius + cfg.spawn_clearance
         others = state.positions[: state.num_robots].tolist() + positions[present].tolist()
         room = [cfg.robot_radius + margin] * state.num_robots
