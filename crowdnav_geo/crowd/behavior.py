@@ -167,6 +167,7 @@ B = TypeVar("B", bound=type[HumanBehavior])
 ARRIVAL_SLOWDOWN_M = 1.0  # [m] pedestrians that stop at their goal slow down within this of it
 THROUGH_WALK_M = 50.0  # [m] a pedestrian walking through its goal aims this far beyond it
 THROUGH_WALK_MAX_DEG = 45.0  # [deg] ... in its heading, unless that is this far off its crossing
+AWAY_EPS_S = 1e-9  # [s] slack of "away for a frame period" against the sums of float times
 
 #: name -> HumanBehavior subclass
 BEHAVIORS: dict[str, type[HumanBehavior]] = {}
@@ -373,7 +374,7 @@ class GoalSeekingBehavior(HumanBehavior):
         # the compiled departures and returns (see behavior_numba): fixed inputs, a scratch array
         self._events = load_events_kernel()
         self._exit_region = compiled_exit_region(scenario)
-        away = cfg.frame_period - 1e-9  # the threshold _leave_and_return computes
+        away = cfg.frame_period - AWAY_EPS_S  # the threshold of _leave_and_return
         self._scalars = np.array([0.0, cfg.goal_tolerance, away])
         self._listed = np.zeros(self.num_humans, dtype=np.int64)
         self._count = np.zeros(1, dtype=np.int64)
@@ -429,9 +430,11 @@ class GoalSeekingBehavior(HumanBehavior):
         """
         positions, velocities = state.humans
         self._scalars[0] = state.time
-        args: tuple[Any, ...] = (self.goals, positions, self._present, self._passing)
-        args += (self._left_at, self.desired_speeds, self._parked, self._scalars, self._reenters)
-        args += (self._exit_region, self._listed, self._count)
+        args: tuple[Any, ...] = (
+            self.goals, positions, self._present, self._passing, self._left_at,
+            self.desired_speeds, self._parked, self._scalars, self._reenters, self._exit_region,
+            self._listed, self._count,
+        )  # fmt: skip
         assert self._events is not None
         answer = self._events(*args)
         if answer == ARRIVALS:  # walk them through in numpy, then the departures
@@ -477,7 +480,7 @@ class GoalSeekingBehavior(HumanBehavior):
                 self.goals[leaving] = self._parked[leaving]
         if np.count_nonzero(present) == present.shape[0]:
             return
-        away = ~present & (state.time - self._left_at >= self.config.frame_period - 1e-9)
+        away = ~present & (state.time - self._left_at >= self.config.frame_period - AWAY_EPS_S)
         if not np.count_nonzero(away):
             return
         self._reenter(np.flatnonzero(away), state, rng)

@@ -94,33 +94,27 @@ def _events(
     radius, half_x, half_y = exit_region[1], exit_region[2], exit_region[3]
     inside_sq = radius * radius * (1.0 - SLACK)  # within this, certainly inside the circle
     outside_sq = radius * radius * (1.0 + SLACK)  # beyond this, certainly outside
-    leaving = 0
-    for i in range(n):
+    for i in range(n):  # decide every exit test first: nothing changes if one is undecided
         if not passing[i]:
             continue
         if not known:
             return NOT_HANDLED
         p = positions[i]
-        if abs(p.real) > half_x or abs(p.imag) > half_y:
-            leaving += 1
-            continue
         r_sq = p.real * p.real + p.imag * p.imag
-        if r_sq > outside_sq:
-            leaving += 1
-        elif r_sq >= inside_sq:
+        beyond = abs(p.real) > half_x or abs(p.imag) > half_y
+        if not beyond and inside_sq <= r_sq <= outside_sq:
             return NOT_HANDLED  # on the circle, to within rounding
-    if leaving:
-        for i in range(n):
-            if not passing[i]:
-                continue
-            p = positions[i]
-            beyond = abs(p.real) > half_x or abs(p.imag) > half_y
-            if beyond or p.real * p.real + p.imag * p.imag > outside_sq:
-                present[i] = False
-                passing[i] = False
-                left_at[i] = time
-                desired_speeds[i] = 0.0
-                goals[i] = parked[i]
+    for i in range(n):
+        if not passing[i]:
+            continue
+        p = positions[i]
+        beyond = abs(p.real) > half_x or abs(p.imag) > half_y
+        if beyond or p.real * p.real + p.imag * p.imag > outside_sq:
+            present[i] = False
+            passing[i] = False
+            left_at[i] = time
+            desired_speeds[i] = 0.0
+            goals[i] = parked[i]
     due = 0
     for i in range(n):
         if not present[i] and time - left_at[i] >= due_after:

@@ -356,8 +356,6 @@ class World:
         """Place agents at ``positions [n, 2]`` m with zero velocity (entering, leaving)."""
         points = np.asarray(positions, dtype=np.float64).reshape(-1, 2).tolist()
         rows_list = np.asarray(rows).reshape(-1).tolist()
-        if len(rows_list) != len(points):
-            raise ValueError(f"{len(rows_list)} rows for {len(points)} positions")
         calls = _TELEPORT_CALLS
         if calls is None:  # pymunk's public API (another pymunk build)
             for row, point in zip(rows_list, points, strict=True):
