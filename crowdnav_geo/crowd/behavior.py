@@ -495,8 +495,8 @@ class GoalSeekingBehavior(HumanBehavior):
         present = self._present
         entries = self.scenario.entries(rng, len(index))
         assert entries is not None
-        starts = (entries[0][:, 0] + 1j * entries[0][:, 1]).tolist()
-        goals = (entries[1][:, 0] + 1j * entries[1][:, 1]).tolist()
+        starts = [complex(x, y) for x, y in entries[0].tolist()]  # exact: x + 1j y
+        goals = [complex(x, y) for x, y in entries[1].tolist()]
         cfg = self.config
         # Python complex numbers and floats: at a few pedestrians cheaper than numpy. abs() of a
         # complex is libm's hypot, which np.abs may round differently in the last bit (numpy has

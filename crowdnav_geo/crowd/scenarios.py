@@ -235,7 +235,9 @@ class CircleCrossingScenario(Scenario):
         """Enter at a uniform angle outside the circle, heading for the opposite point on it."""
         lay = self.config.layout
         angle = rng.uniform(0.0, 2 * math.pi, size=count)
-        unit = np.column_stack([np.cos(angle), np.sin(angle)])
+        unit = np.empty((count, 2))  # np.column_stack, minus its wrappers
+        unit[:, 0] = np.cos(angle)  # (on contiguous arrays, as numpy's vector loops need)
+        unit[:, 1] = np.sin(angle)
         jitter = rng.uniform(-lay.spawn_noise, lay.spawn_noise, size=(count, 2))
         return (lay.circle_radius + lay.exit_margin) * unit, -lay.circle_radius * unit + jitter
 

@@ -292,8 +292,15 @@ class CrowdSimulation:
             raise SimulationError("call reset(rng) before stepping the simulation")
         return self._world
 
-    def _apply_presence(self, present: np.ndarray, previous: np.ndarray | None) -> None:
-        """Park pedestrians that left and bring in those that entered (``previous`` None: all)."""
+    def _apply_presence(
+        self, present: np.ndarray, previous: np.ndarray | None
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Park pedestrians that left and bring in those that entered (``previous`` None: all).
+
+        Returns:
+            ``(rows int [n], positions complex [n] m)`` per teleport: the agents' rows and where
+            they now stand (at rest).
+        """
         world = self._require_world()
         r = self.num_robots
         self._present = present.copy()
@@ -304,22 +311,30 @@ class CrowdSimulation:
             # (bool [H] -> indices; the method, minus np.flatnonzero's Python layers)
             changed_out = (previous > present).nonzero()[0]  # was present, is not
             changed_in = (present > previous).nonzero()[0]
+        moves = []
         if len(changed_out):
             parked = self._behavior.parked_positions()[changed_out]  # a fresh complex array
-            world.teleport(r + changed_out, parked.view(np.float64).reshape(-1, 2))
+            moves.append((changed_out + r, parked))
         if len(changed_in):
             entry = self._behavior.kinematic_positions(world.time)[changed_in]
-            world.teleport(r + changed_in, entry.view(np.float64).reshape(-1, 2))
+            moves.append((changed_in + r, entry))
+        for rows, points in moves:
+            world.teleport(rows, points.view(np.float64).reshape(-1, 2))
+        return moves
 
     def _update_presence(self) -> None:
         """Apply entries and exits at the current time (behaviours with ``changes_presence``)."""
         world = self._require_world()
         present = self._behavior.present(world.time)
         if present.tobytes() != self._present.tobytes():  # array_equal, minus its overhead
-            self._apply_presence(present, previous=self._present)
+            moves = self._apply_presence(present, previous=self._present)
             if self._behavior.may_become_kinematic:
-                self._sync_kinematic()
-            self._positions, self._velocities = world.read_state_complex()
+                self._sync_kinematic()  # may change body types: read everything back
+                self._positions, self._velocities = world.read_state_complex()
+            else:  # the state pymunk now holds, without reading it back
+                self._positions, self._velocities = world.teleported_state(
+                    (self._positions, self._velocities), moves
+                )
 
     def _sync_kinematic(self) -> None:
         kinematic = self._behavior.kinematic()
@@ -442,7 +457,9 @@ class CrowdSimulation:
             if self._next_frame <= world.time + _TIME_EPS_S:
                 self._record_frames(previous, world.time - h, world.time)
         # NaN/inf in a velocity reaches the positions within a sub-step, so positions suffice.
-        if not math.isfinite(abs(np.add.reduce(self._positions))):  # np.sum, minus its wrappers
+        # (A sum of Python complex numbers: a third of np.sum's time at a few agents. Like
+        # np.sum it is non-finite where an entry is NaN or inf or the entries are absurd.)
+        if not math.isfinite(abs(sum(self._positions.tolist()))):
             self._raise_non_finite()
         self._cache.clear()
         collisions = world.pop_collisions()

@@ -286,20 +286,14 @@ class CrowdGeoEnv(gym.Env[Observation, Any]):
         self._none_forecast = HumanForecast.empty(self._state.num_humans)
 
     def _snapshot(self) -> CrowdState:
-        sim, cfg = self.sim, self.config
-        agents = sim.agent_arrays()  # one robot: row 0, then the humans
-        return CrowdState.build(
-            robot_position=agents.positions[0],
-            robot_velocity=agents.velocities[0],
-            robot_radius=cfg.robot.radius,
-            preferred_speed=cfg.robot.preferred_speed,
-            heading=self._heading,
-            goal=agents.robot_goals[0],
-            human_positions=agents.positions[1:],
-            human_velocities=agents.velocities[1:],
-            human_radii=agents.human_radii,
-            human_present=agents.human_present,
-            wall_segments=sim.wall_segments,
+        sim, robot = self.sim, self.config.robot
+        return CrowdState.of_robot(  # one robot: row 0, then the humans
+            sim.agent_arrays(),
+            0,
+            robot.radius,
+            robot.preferred_speed,
+            self._heading,
+            sim.wall_segments,
         )
 
     def _advance(self, action: Any) -> None:

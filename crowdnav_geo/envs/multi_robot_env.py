@@ -301,19 +301,14 @@ class CrowdGeoParallelEnv(ParallelEnv[str, Observation, Any]):
 
     # ------------------------------------------------------------------ helpers
     def _snapshot(self, i: int) -> CrowdState:
-        robots, humans = self.sim.robots, self.sim.humans
-        return CrowdState.build(
-            robot_position=robots.positions[i],
-            robot_velocity=robots.velocities[i],
-            robot_radius=self.config.robot.radius,
-            preferred_speed=self.config.robot.preferred_speed,
-            heading=self._headings[i],
-            goal=robots.goals[i],
-            human_positions=humans.positions,
-            human_velocities=humans.velocities,
-            human_radii=humans.radii,
-            human_present=humans.present,
-            wall_segments=self.sim.wall_segments,
+        robot = self.config.robot
+        return CrowdState.of_robot(
+            self.sim.agent_arrays(),
+            i,
+            robot.radius,
+            robot.preferred_speed,
+            self._headings[i],
+            self.sim.wall_segments,
         )
 
     def _compute_forecast(self) -> HumanForecast:

@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from crowdnav_geo.envs.observe_numba import load_clearance_kernel
+
+if TYPE_CHECKING:
+    from crowdnav_geo.crowd.simulation import AgentArrays
 
 _NO_WALLS = np.zeros((0, 2, 2))
 
@@ -70,16 +74,81 @@ class CrowdState:
         The arrays are kept as given, not copied (the simulation hands out fresh arrays every
         step); callers must not modify them afterwards.
         """
-        robot_position = np.asarray(robot_position, dtype=np.float64)
-        human_positions = np.asarray(human_positions, dtype=np.float64).reshape(-1, 2)
-        present = np.asarray(human_present, dtype=bool)
-        radii = np.asarray(human_radii, dtype=np.float64)
-        robot_radius = float(robot_radius)
+        robot = (
+            np.asarray(robot_position, dtype=np.float64),
+            np.asarray(robot_velocity, dtype=np.float64),
+            np.asarray(goal, dtype=np.float64),
+        )
+        humans = (
+            np.asarray(human_positions, dtype=np.float64).reshape(-1, 2),
+            np.asarray(human_velocities, dtype=np.float64).reshape(-1, 2),
+            np.asarray(human_radii, dtype=np.float64),
+            np.asarray(human_present, dtype=bool),
+        )
+        return cls._assemble(
+            robot,
+            (float(robot_radius), float(preferred_speed), float(heading)),
+            humans,
+            _NO_WALLS if wall_segments is None else wall_segments,
+        )
+
+    @classmethod
+    def of_robot(
+        cls,
+        agents: AgentArrays,
+        robot: int,
+        robot_radius: float,
+        preferred_speed: float,
+        heading: float,
+        wall_segments: np.ndarray,
+    ) -> CrowdState:
+        """Robot ``robot``'s snapshot from the simulation's ``agent_arrays()``.
+
+        The same state as :meth:`build` of those rows, without its conversions: the simulation
+        hands out fresh float64 arrays of the documented shapes every step, kept here as views.
+
+        Args:
+            agents: Positions and velocities ``[R + H, 2]``, robots first.
+            robot: Row of the robot, in ``[0, R)``.
+            robot_radius: m.
+            preferred_speed: m/s.
+            heading: rad, world frame.
+            wall_segments: ``[S, 2, 2]`` m.
+        """
+        positions, velocities = agents.positions, agents.velocities
+        first_human = agents.robot_goals.shape[0]
+        return cls._assemble(
+            (positions[robot], velocities[robot], agents.robot_goals[robot]),
+            (float(robot_radius), float(preferred_speed), float(heading)),
+            (positions[first_human:], velocities[first_human:], agents.human_radii,
+             agents.human_present),
+            wall_segments,
+        )  # fmt: skip
+
+    @classmethod
+    def _assemble(
+        cls,
+        robot: tuple[np.ndarray, np.ndarray, np.ndarray],
+        robot_scalars: tuple[float, float, float],
+        humans: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+        wall_segments: np.ndarray,
+    ) -> CrowdState:
+        """The state of arrays already of the fields' dtypes and shapes, with its clearances.
+
+        Args:
+            robot: Its position [2] m, velocity [2] m/s and goal [2] m.
+            robot_scalars: Its radius [m], preferred speed [m/s] and heading [rad].
+            humans: Positions [H, 2] m, velocities [H, 2] m/s, radii [H] m, present bool [H].
+            wall_segments: [S, 2, 2] m.
+        """
+        robot_position, robot_velocity, goal = robot
+        robot_radius, preferred_speed, heading = robot_scalars
+        human_positions, human_velocities, radii, present = humans
         px, py = robot_position.tolist()  # tolist: the cheapest unpacking (and a [2] check)
         kernel = load_clearance_kernel()
-        humans = human_positions.shape[0]
-        if kernel is not None and radii.shape == present.shape == (humans,):
-            offsets, clearance = np.empty((humans, 2)), np.empty(humans)
+        count = human_positions.shape[0]
+        if kernel is not None and radii.shape == present.shape == (count,):
+            offsets, clearance = np.empty((count, 2)), np.empty(count)
             min_clearance = kernel(
                 robot_position, human_positions, radii, robot_radius, present, offsets, clearance
             )
@@ -87,24 +156,23 @@ class CrowdState:
             offsets, clearance, min_clearance = _clearances(
                 robot_position, human_positions, radii, robot_radius, present
             )
-        goal = np.asarray(goal, dtype=np.float64)
         gx, gy = goal.tolist()  # the same float64 differences as numpy's
         return cls(
             robot_position=robot_position,
-            robot_velocity=np.asarray(robot_velocity, dtype=np.float64),
+            robot_velocity=robot_velocity,
             robot_radius=robot_radius,
-            preferred_speed=float(preferred_speed),
-            heading=float(heading),
+            preferred_speed=preferred_speed,
+            heading=heading,
             goal=goal,
             human_positions=human_positions,
-            human_velocities=np.asarray(human_velocities, dtype=np.float64).reshape(-1, 2),
+            human_velocities=human_velocities,
             human_radii=radii,
             human_present=present,
             human_offsets=offsets,
             human_clearance=clearance,
             goal_distance=math.hypot(gx - px, gy - py),
             min_clearance=float(min_clearance),
-            wall_segments=_NO_WALLS if wall_segments is None else wall_segments,
+            wall_segments=wall_segments,
         )
 
     @property

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 import weakref
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any, Literal
@@ -372,6 +372,32 @@ class World:
             set_position(body, point)
             set_velocity(body, (0.0, 0.0))
             reindex(space, body)
+
+    def teleported_state(
+        self,
+        state: tuple[np.ndarray, np.ndarray],
+        moves: Iterable[tuple[np.ndarray, np.ndarray]],
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """What :meth:`read_state_complex` returns right after ``teleport(rows, points)`` calls.
+
+        Built from the state before the teleports instead of read back from pymunk: those rows
+        at their points and at rest, every speed limited as a read limits it. The bits are a
+        read's, provided ``state`` is what the last read or sub-step left and no body changed
+        type since.
+
+        Args:
+            state: complex ``[rows]`` positions [m] and velocities [m/s] (not modified).
+            moves: ``(rows int [n], points complex [n] m)`` of each teleport.
+
+        Returns:
+            ``(positions, velocities)``, complex ``[rows]``, fresh arrays.
+        """
+        positions, velocities = state[0].copy(), state[1].copy()
+        for rows, points in moves:
+            positions[rows] = points
+            velocities[rows] = 0.0
+        self._limit_speeds(velocities)
+        return positions, velocities
 
     def _refresh_order(self) -> None:
         """Map pymunk's body iteration order to rows and size the batch buffers to match.

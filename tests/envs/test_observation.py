@@ -188,3 +188,43 @@ def test_intrusion_term_takes_the_earliest_intruded_step():
     assert intrusion_term(state, forecast) == -(0.5**3)
     forecast.mask[0] = False  # only the later intrusion remains
     assert intrusion_term(state, forecast) == -(0.5**6)
+
+
+def _same_states(fast: CrowdState, slow: CrowdState) -> None:
+    import dataclasses
+
+    for field in dataclasses.fields(CrowdState):
+        a, b = getattr(fast, field.name), getattr(slow, field.name)
+        assert type(a) is type(b), field.name
+        if isinstance(a, np.ndarray):
+            assert a.dtype == b.dtype and a.shape == b.shape, field.name
+            assert a.tobytes() == b.tobytes(), field.name
+        else:
+            assert a == b, field.name
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_the_env_snapshot_equals_build_of_the_same_rows(compiled, monkeypatch):
+    from crowdnav_geo.envs import state as state_module
+
+    if not compiled:  # the stand-in without numba goes through build itself
+        monkeypatch.setattr(state_module, "load_clearance_kernel", lambda: None)
+    env = gym.make("CrowdGeo-v0", config={"num_humans": 6, **FAST}).unwrapped
+    env.reset(seed=4)
+    cfg = env.config.robot
+    away = 0
+    for action in np.random.default_rng(4).uniform(-0.3, 0.3, (40, 2)):
+        _, _, terminated, truncated, _ = env.step(action)
+        agents = env.sim.agent_arrays()
+        walls = env.sim.wall_segments
+        fast = CrowdState.of_robot(agents, 0, cfg.radius, cfg.preferred_speed, 0.5, walls)
+        slow = CrowdState.build(
+            agents.positions[0], agents.velocities[0], cfg.radius, cfg.preferred_speed, 0.5,
+            agents.robot_goals[0], agents.positions[1:], agents.velocities[1:],
+            agents.human_radii, agents.human_present, walls,
+        )  # fmt: skip
+        _same_states(fast, slow)
+        away = max(away, int(np.count_nonzero(~agents.human_present)))
+        if terminated or truncated:
+            env.reset(seed=5)
+    assert away  # some steps had humans away (inf clearance)

@@ -142,3 +142,22 @@ def test_point_segment_distance_and_polygon():
     np.testing.assert_allclose(point_segment_distances(points, segments), expected)
     square = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]])
     assert points_in_polygon(points, square).tolist() == [True, False, False]
+
+
+@pytest.mark.parametrize("too_fast", [False, True])
+def test_teleported_state_is_what_a_read_returns(too_fast):
+    world = _world(0.1)
+    _drive(world, 3, 0.8 + 0.2j)
+    if too_fast:  # a human above the speed limit: both paths must limit it the same way
+        world._bodies[1].velocity = (3.0 * world.max_speed, 1.0)
+    before = world.read_state_complex()
+    moves = [(np.array([0]), np.array([1.0e4 + 0.5j])), (np.array([2]), np.array([-3.25 + 1.5j]))]
+    for rows, points in moves:
+        world.teleport(rows, points.view(np.float64).reshape(-1, 2))
+    built = world.teleported_state(before, moves)
+    read = world.read_state_complex()
+    assert built[0].tobytes() == read[0].tobytes()
+    assert built[1].tobytes() == read[1].tobytes()
+    assert built[0][[0, 2]].tolist() == [1.0e4 + 0.5j, -3.25 + 1.5j]
+    assert built[1][[0, 2]].tolist() == [0j, 0j]
+    assert abs(built[1][1]) <= world.max_speed * (1 + 1e-12)
