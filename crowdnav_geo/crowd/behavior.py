@@ -405,7 +405,7 @@ class GoalSeekingBehavior(HumanBehavior):
         same results; the numpy passes below run where it cannot decide.
         """
         positions, velocities = state.humans
-        if self._events is not None and self._compiled_update(state, rng):
+        if self._events is not None and self._compiled_update(state, rng, positions, velocities):
             return
         arrived = np.abs(self.goals - positions) < self.config.goal_tolerance
         # count_nonzero: any(), minus its overhead at a few pedestrians
@@ -421,14 +421,20 @@ class GoalSeekingBehavior(HumanBehavior):
         if self._reenters:
             self._leave_and_return(state, rng)
 
-    def _compiled_update(self, state: AgentState, rng: np.random.Generator) -> bool:
+    def _compiled_update(
+        self,
+        state: AgentState,
+        rng: np.random.Generator,
+        positions: np.ndarray,
+        velocities: np.ndarray,
+    ) -> bool:
         """:meth:`update` through the compiled kernel; False where numpy must run it instead.
 
         Those who arrived are walked through first (in numpy), then the kernel runs again for the
         departures. If that second run cannot decide, the numpy passes still find the same state:
         the walked-through are passing now, and nobody else was near the goal tolerance.
+        ``positions`` and ``velocities`` are ``state.humans``.
         """
-        positions, velocities = state.humans
         self._scalars[0] = state.time
         args: tuple[Any, ...] = (
             self.goals, positions, self._present, self._passing, self._left_at,

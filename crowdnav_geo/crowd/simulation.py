@@ -136,6 +136,11 @@ class CrowdSimulation:
         self._speed_limit = safe_substep_distance(cfg.robot_radius, cfg.human_radius) / (
             cfg.physics_dt
         )
+        # per control step: sub-step length [s], sub-steps per force evaluation, the horizon of
+        # one evaluation [s] and its force scale [kg/s] (from the config, fixed for this object)
+        per_force = cfg.physics_substeps // cfg.force_updates
+        horizon = cfg.physics_dt * per_force
+        self._timing = (cfg.physics_dt, per_force, horizon, cfg.human_mass / horizon)
         self._world: World | None = None
         self._segments: tuple[ScenarioLayout | None, np.ndarray] = (None, np.zeros((0, 2, 2)))
         self._time_origin = 0.0  # world time [s] at which the episode began (after a burn-in)
@@ -376,7 +381,8 @@ class CrowdSimulation:
         velocities = command.view(np.complex128).reshape(-1)
         cfg = self.config
         limit = self._speed_limit
-        if self.num_robots and max(map(abs, velocities.tolist())) > limit * (1 + 1e-9):
+        pairs = iter(values)  # (x, y) per robot: abs(complex) as for the complex array's items
+        if self.num_robots and max(map(abs, map(complex, pairs, pairs))) > limit * (1 + 1e-9):
             bad = int(np.argmax(np.abs(velocities)))
             raise SimulationError(
                 f"robot_velocities[{bad}] = {abs(velocities[bad]):.3g} m/s exceeds "
@@ -410,11 +416,8 @@ class CrowdSimulation:
             self._sync_kinematic()
         kinematic = self._kinematic
         any_kinematic = maybe_kinematic and bool(np.count_nonzero(kinematic))
-        h = cfg.physics_dt
-        substeps = cfg.physics_substeps // cfg.force_updates
-        horizon = h * substeps
-        forces, human_forces = self._forces, self._forces[r:]
-        force_scale = cfg.human_mass / horizon
+        h, substeps, horizon, force_scale = self._timing
+        forces = self._forces
         check_presence = behavior.changes_presence
         if check_presence and not behavior.presence_follows_time:
             # presence changes in ``update`` only: nothing to apply after the first sub-step if
@@ -430,6 +433,7 @@ class CrowdSimulation:
             )
         for k in range(done, cfg.force_updates * substeps):
             if k % substeps == 0:
+                human_forces = forces[r:]
                 behavior.write_forces(
                     world.time, self._positions, self._velocities, r, horizon, force_scale,
                     human_forces,

@@ -37,7 +37,7 @@ def _paired_updates(monkeypatch: pytest.MonkeyPatch) -> dict[str, int]:
         for name in STATE:
             getattr(self, name)[:] = saved[name]
         self._events = events
-        seen["compiled"] += self._compiled_update(state, copy.deepcopy(rng))
+        seen["compiled"] += self._compiled_update(state, copy.deepcopy(rng), *state.humans)
         for name in STATE:
             getattr(self, name)[:] = saved[name]
         update(self, state, rng)
