@@ -538,7 +538,7 @@ class CrowdSimulation:
                 # parking place) is recorded where it is now, not somewhere in between
                 moved = humans - before
                 humans = np.where(np.abs(moved) > _TELEPORT_M, humans, before + alpha * moved)
-            self.history.append(humans.view(np.float64).reshape(-1, 2), self._present)
+            self.history.append_complex(humans, self._present)
             self._next_frame += self.config.frame_period
 
     # ------------------------------------------------------------------ views

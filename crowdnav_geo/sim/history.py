@@ -26,6 +26,22 @@ class HistoryBuffer:
         self._positions = np.zeros((2 * capacity, num_agents, 2))
         self._present = np.zeros((2 * capacity, num_agents), dtype=bool)
         self._count = 0  # frames appended since the last clear
+        self._make_pair_views()
+
+    def _make_pair_views(self) -> None:
+        # the same memory with both copies of a slot on one axis, so one write fills both
+        capacity, agents = self.capacity, self.num_agents
+        self._position_pairs = self._positions.reshape(2, capacity, agents, 2)
+        self._complex_pairs = self._positions.view(np.complex128).reshape(2, capacity, agents)
+        self._present_pairs = self._present.reshape(2, capacity, agents)
+
+    def __getstate__(self) -> dict[str, object]:
+        # copies and pickles keep the buffers only: views would come back as separate arrays
+        return {k: v for k, v in self.__dict__.items() if not k.endswith("_pairs")}
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self._make_pair_views()
 
     def clear(self) -> None:
         """Forget every frame."""
@@ -43,10 +59,15 @@ class HistoryBuffer:
     def append(self, positions: np.ndarray, present: np.ndarray) -> None:
         """Add one frame: ``positions [agents, 2]`` m and ``present bool [agents]``."""
         slot = self._count % self.capacity
-        self._positions[slot] = positions
-        self._positions[slot + self.capacity] = positions
-        self._present[slot] = present
-        self._present[slot + self.capacity] = present
+        self._position_pairs[:, slot] = positions
+        self._present_pairs[:, slot] = present
+        self._count += 1
+
+    def append_complex(self, positions: np.ndarray, present: np.ndarray) -> None:
+        """:meth:`append` of ``positions`` as complex ``x + 1j y`` ``[agents]`` m."""
+        slot = self._count % self.capacity
+        self._complex_pairs[:, slot] = positions
+        self._present_pairs[:, slot] = present
         self._count += 1
 
     def last(self, frames: int) -> tuple[np.ndarray, np.ndarray]:

@@ -161,3 +161,33 @@ def test_teleported_state_is_what_a_read_returns(too_fast):
     assert built[0][[0, 2]].tolist() == [1.0e4 + 0.5j, -3.25 + 1.5j]
     assert built[1][[0, 2]].tolist() == [0j, 0j]
     assert abs(built[1][1]) <= world.max_speed * (1 + 1e-12)
+
+
+def test_history_complex_appends_equal_xy_appends():
+    rng = np.random.default_rng(3)
+    xy = HistoryBuffer(capacity=4, num_agents=3)
+    by_complex = HistoryBuffer(capacity=4, num_agents=3)
+    for _ in range(11):  # past the wrap-around, twice
+        points, present = rng.normal(size=(3, 2)), rng.random(3) < 0.7
+        xy.append(points, present)
+        by_complex.append_complex(points[:, 0] + 1j * points[:, 1], present)
+        for frames in (1, 3, 4):
+            a, b = xy.last(frames), by_complex.last(frames)
+            assert a[0].tobytes() == b[0].tobytes() and a[1].tobytes() == b[1].tobytes()
+
+
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+def test_history_copies_append_into_their_own_buffer(how):
+    import copy
+    import pickle
+
+    history = HistoryBuffer(capacity=3, num_agents=2)
+    history.append(np.ones((2, 2)), np.array([True, True]))
+    twin = copy.deepcopy(history) if how == "deepcopy" else pickle.loads(pickle.dumps(history))
+    twin.append_complex(np.array([2 + 3j, 4 + 5j]), np.array([True, False]))
+    twin.append(np.full((2, 2), 7.0), np.array([False, True]))
+    positions, present = twin.last(3)
+    assert positions.tolist() == [[[1, 1], [1, 1]], [[2, 3], [4, 5]], [[7, 7], [7, 7]]]
+    assert present.tolist() == [[True, True], [True, False], [False, True]]
+    assert history.last(1)[0].tolist() == [[[1, 1], [1, 1]]]  # the original is untouched
+    assert len(history) == 1 and len(twin) == 3
