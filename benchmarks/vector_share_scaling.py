@@ -185,8 +185,9 @@ def main() -> None:
     text = (
         f"# Two cores and the 16 x 20-human vector env\n\n`{command}` on {platform.machine()}, "
         f"{args.repeats} alternating rounds of {args.steps} steps per case; `uptime` load at the "
-        f"end: {load}. The slower share's mean over the shares' means is what a lockstep step "
-        "waits for (resets fall on one share at a time); the whole step adds the messages.\n\n"
+        f"end: {load}. A lockstep step waits for the slower share of each step, whose mean "
+        "exceeds either share's own (resets fall on one share at a time); the whole step adds "
+        "the messages.\n\n"
         f"{table}\n"
     )
     atomic_write_text(out / "vector_share_scaling.md", text)
