@@ -87,7 +87,7 @@ class CrowdState:
         )
         return cls._assemble(
             robot,
-            (float(robot_radius), float(preferred_speed), float(heading)),
+            (robot_radius, preferred_speed, heading),
             humans,
             _NO_WALLS if wall_segments is None else wall_segments,
         )
@@ -119,7 +119,7 @@ class CrowdState:
         first_human = agents.robot_goals.shape[0]
         return cls._assemble(
             (positions[robot], velocities[robot], agents.robot_goals[robot]),
-            (float(robot_radius), float(preferred_speed), float(heading)),
+            (robot_radius, preferred_speed, heading),
             (positions[first_human:], velocities[first_human:], agents.human_radii,
              agents.human_present),
             wall_segments,
@@ -135,6 +135,8 @@ class CrowdState:
     ) -> CrowdState:
         """The state of arrays already of the fields' dtypes and shapes, with its clearances.
 
+        The scalars are made Python floats here (a config may give an int radius).
+
         Args:
             robot: Its position [2] m, velocity [2] m/s and goal [2] m.
             robot_scalars: Its radius [m], preferred speed [m/s] and heading [rad].
@@ -142,7 +144,7 @@ class CrowdState:
             wall_segments: [S, 2, 2] m.
         """
         robot_position, robot_velocity, goal = robot
-        robot_radius, preferred_speed, heading = robot_scalars
+        robot_radius, preferred_speed, heading = map(float, robot_scalars)
         human_positions, human_velocities, radii, present = humans
         px, py = robot_position.tolist()  # tolist: the cheapest unpacking (and a [2] check)
         kernel = load_clearance_kernel()

@@ -21,27 +21,13 @@ class HistoryBuffer:
             raise ValueError(f"history capacity must be >= 1, got {capacity}")
         self.capacity = capacity
         self.num_agents = num_agents
-        # Every frame is written twice, at slot k and k + capacity, so that the newest n frames
-        # are always one contiguous slice and last(n) is a single copy.
-        self._positions = np.zeros((2 * capacity, num_agents, 2))
-        self._present = np.zeros((2 * capacity, num_agents), dtype=bool)
+        # Every frame is written twice, at slot k of both halves of axis 0, so that the newest n
+        # frames are always one contiguous slice of the flattened halves and last(n) is a single
+        # copy; one write fills both copies. Positions are complex x + 1j y, as the simulation
+        # holds them.
+        self._positions = np.zeros((2, capacity, num_agents), dtype=np.complex128)
+        self._present = np.zeros((2, capacity, num_agents), dtype=bool)
         self._count = 0  # frames appended since the last clear
-        self._make_pair_views()
-
-    def _make_pair_views(self) -> None:
-        # the same memory with both copies of a slot on one axis, so one write fills both
-        capacity, agents = self.capacity, self.num_agents
-        self._position_pairs = self._positions.reshape(2, capacity, agents, 2)
-        self._complex_pairs = self._positions.view(np.complex128).reshape(2, capacity, agents)
-        self._present_pairs = self._present.reshape(2, capacity, agents)
-
-    def __getstate__(self) -> dict[str, object]:
-        # copies and pickles keep the buffers only: views would come back as separate arrays
-        return {k: v for k, v in self.__dict__.items() if not k.endswith("_pairs")}
-
-    def __setstate__(self, state: dict[str, object]) -> None:
-        self.__dict__.update(state)
-        self._make_pair_views()
 
     def clear(self) -> None:
         """Forget every frame."""
@@ -58,16 +44,14 @@ class HistoryBuffer:
 
     def append(self, positions: np.ndarray, present: np.ndarray) -> None:
         """Add one frame: ``positions [agents, 2]`` m and ``present bool [agents]``."""
-        slot = self._count % self.capacity
-        self._position_pairs[:, slot] = positions
-        self._present_pairs[:, slot] = present
-        self._count += 1
+        xy = np.ascontiguousarray(positions, dtype=np.float64).reshape(self.num_agents, 2)
+        self.append_complex(xy.view(np.complex128).reshape(self.num_agents), present)
 
     def append_complex(self, positions: np.ndarray, present: np.ndarray) -> None:
         """:meth:`append` of ``positions`` as complex ``x + 1j y`` ``[agents]`` m."""
         slot = self._count % self.capacity
-        self._complex_pairs[:, slot] = positions
-        self._present_pairs[:, slot] = present
+        self._positions[:, slot] = positions
+        self._present[:, slot] = present
         self._count += 1
 
     def last(self, frames: int) -> tuple[np.ndarray, np.ndarray]:
@@ -84,14 +68,20 @@ class HistoryBuffer:
         if not 1 <= frames <= self.capacity:
             raise ValueError(f"frames must be in [1, {self.capacity}], got {frames}")
         count = self._count
+        rows = 2 * self.capacity, self.num_agents
+        positions, present = self._positions.reshape(rows), self._present.reshape(rows)
         if count >= frames:
             end = (count - 1) % self.capacity + 1 + self.capacity  # one past the newest copy
-            return self._positions[end - frames : end].copy(), self._present[
-                end - frames : end
-            ].copy()
-        positions = np.zeros((frames, self.num_agents, 2))
-        present = np.zeros((frames, self.num_agents), dtype=bool)
+            newest = positions[end - frames : end].copy()
+            return _xy(newest), present[end - frames : end].copy()
+        padded = np.zeros((frames, self.num_agents), dtype=np.complex128)
+        seen = np.zeros((frames, self.num_agents), dtype=bool)
         if count:
-            positions[frames - count :] = self._positions[:count]
-            present[frames - count :] = self._present[:count]
-        return positions, present
+            padded[frames - count :] = positions[:count]
+            seen[frames - count :] = present[:count]
+        return _xy(padded), seen
+
+
+def _xy(frames: np.ndarray) -> np.ndarray:
+    """Positions complex ``[T, agents]`` -> float ``[T, agents, 2]`` (a view of the same array)."""
+    return frames.view(np.float64).reshape(*frames.shape, 2)
