@@ -17,6 +17,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from crowdnav_geo.forecast.correlated import ar1_noise
 from crowdnav_geo.forecast.gaussians_numba import load_gaussian_kernel
 from crowdnav_geo.registry import lookup, registering
 
@@ -85,19 +86,27 @@ class Forecast:
         safe = np.where(positive, denom, 1.0)
         return np.where(positive, self.moments[..., 2] / safe, 0.0).astype(np.float32)
 
-    def sample(self, num_samples: int, rng: np.random.Generator) -> np.ndarray:
-        """Sample whole trajectories, each step's displacement drawn independently.
+    def sample(
+        self, num_samples: int, rng: np.random.Generator, step_correlation: float = 0.0
+    ) -> np.ndarray:
+        """Sample whole trajectories from the per-step Gaussians.
 
         Args:
             num_samples: S, trajectories per pedestrian.
             rng: The only source of randomness.
+            step_correlation: AR(1) correlation of consecutive steps' noise
+                (:mod:`~crowdnav_geo.forecast.correlated`); 0 draws every step independently.
 
         Returns:
             float32 [S, *B, 12, N, 2] sampled absolute positions [m]; zero where masked.
+
+        Raises:
+            ValueError: ``num_samples < 1`` or a ``step_correlation`` outside [-1, 1].
         """
         if num_samples < 1:
             raise ValueError(f"num_samples must be >= 1, got {num_samples}")
         noise = rng.standard_normal((num_samples, *self.step_mean.shape)).astype(np.float32)
+        noise = ar1_noise(noise, step_correlation, axis=-3)
         chol = cholesky_2x2(self.step_cov)
         steps = self.step_mean + np.einsum("...ij,...j->...i", chol, noise)
         positions = np.cumsum(steps, axis=-3) + self.last_position[..., None, :, :]

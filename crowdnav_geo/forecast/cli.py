@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from crowdnav_geo.errors import ConfigError
+from crowdnav_geo.forecast.correlated import check_step_correlation
 
 SPLIT_CHOICES = ("eth", "hotel", "univ", "zara1", "zara2")
 
@@ -95,6 +96,13 @@ def add_parser(subparsers: Any) -> None:
     evaluate.add_argument(
         "--seeds", type=int, nargs="+", default=[0, 1, 2], help="sampling seeds, averaged"
     )
+    evaluate.add_argument(
+        "--step-correlation",
+        type=_step_correlation,
+        default=0.0,
+        help="AR(1) correlation of the samples' consecutive steps in [-1, 1] (0: independent "
+        "steps), or 'fit': its maximum-likelihood value on the split's validation windows",
+    )
     evaluate.add_argument("--json", action="store_true", help="print JSON instead of text")
     evaluate.set_defaults(func=_evaluate)
 
@@ -168,8 +176,10 @@ def _print(payload: Any, as_json: bool, text: str) -> None:
 
 def _metrics_text(metrics: dict[str, Any]) -> str:
     nll = metrics["nll"]
+    rho = metrics.get("step_correlation")
+    sampler = "" if rho is None else f" (step correlation {rho:.3f})"
     return (
-        f"best-of-{metrics['num_samples']} ADE {metrics['ade']['mean']:.4f} "
+        f"best-of-{metrics['num_samples']}{sampler} ADE {metrics['ade']['mean']:.4f} "
         f"+- {metrics['ade']['std']:.4f}  FDE {metrics['fde']['mean']:.4f} "
         f"+- {metrics['fde']['std']:.4f}  | mean forecast ADE {metrics['ade_mean_forecast']:.4f} "
         f"FDE {metrics['fde_mean_forecast']:.4f} | NLL {'-' if nll is None else f'{nll:.4f}'} "
@@ -235,19 +245,40 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _step_correlation(text: str) -> float | str:
+    """``--step-correlation``: ``fit`` or a number in [-1, 1]."""
+    if text == "fit":
+        return text
+    try:
+        return check_step_correlation(float(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected 'fit' or a number in [-1, 1], got {text!r}"
+        ) from None
+
+
 def _evaluate(args: argparse.Namespace) -> int:
     import torch
 
     from crowdnav_geo.forecast.base import make_forecaster
+    from crowdnav_geo.forecast.correlated import fit_step_correlation
     from crowdnav_geo.forecast.datasets import split_windows
-    from crowdnav_geo.forecast.evaluate import evaluate
+    from crowdnav_geo.forecast.evaluate import collect_forecasts, evaluate, whitened_residuals
 
     torch.set_num_threads(1)
     if args.weights:
         forecaster = make_forecaster("gnn", checkpoint=args.weights)
     else:
         forecaster = make_forecaster(args.forecaster or "gnn")
-    metrics = evaluate(forecaster, split_windows(args.scene, args.part), args.samples, args.seeds)
+    rho = args.step_correlation
+    if rho == "fit":
+        validation = collect_forecasts(forecaster, split_windows(args.scene, "val"))
+        try:
+            rho = fit_step_correlation(whitened_residuals(validation))
+        except ValueError as error:  # a deterministic forecaster has nothing to correlate
+            raise ConfigError(f"--step-correlation fit: {error}") from error
+    windows = split_windows(args.scene, args.part)
+    metrics = evaluate(forecaster, windows, args.samples, args.seeds, step_correlation=rho)
     metrics.update({"scene": args.scene, "part": args.part})
     _print(metrics, args.json, f"{args.scene} {args.part}: {_metrics_text(metrics)}")
     return 0

@@ -1,7 +1,8 @@
 """Best-of-N ADE/FDE, mean-forecast ADE/FDE and NLL of any forecaster on ETH/UCY windows.
 
 Best-of-N as the reference computes it: N samples per pedestrian from
-the per-step Gaussians (every step drawn independently), turned into positions by a cumulative sum
+the per-step Gaussians (every step drawn independently, unless a step correlation is given: see
+:mod:`~crowdnav_geo.forecast.correlated`), turned into positions by a cumulative sum
 from the last observed position; ADE = mean L2 over the 12 steps, FDE = L2 at step 12; the minimum
 over the samples is taken per pedestrian (ADE and FDE separately) and averaged over all
 pedestrian-windows. Repeated for several sampling seeds: mean, std and per-seed values.
@@ -18,6 +19,7 @@ import numpy as np
 
 from crowdnav_geo.data import WindowSet
 from crowdnav_geo.forecast.base import Forecaster, cholesky_2x2
+from crowdnav_geo.forecast.correlated import ar1_noise, check_step_correlation
 from crowdnav_geo.forecast.loss import MAX_NLL
 
 DEFAULT_SEEDS = (0, 1, 2)
@@ -79,9 +81,20 @@ def collect_forecasts(
 
 
 def best_of_n(
-    forecasts: PedestrianForecasts, num_samples: int, rng: np.random.Generator
+    forecasts: PedestrianForecasts,
+    num_samples: int,
+    rng: np.random.Generator,
+    step_correlation: float = 0.0,
 ) -> tuple[float, float]:
-    """Best-of-``num_samples`` (ADE, FDE) [m] for one sampling seed."""
+    """Best-of-``num_samples`` (ADE, FDE) [m] for one sampling seed.
+
+    Args:
+        forecasts: The split's forecasts.
+        num_samples: N.
+        rng: The only source of randomness.
+        step_correlation: AR(1) correlation of consecutive steps' noise (0: independent steps,
+            the reference's sampler).
+    """
     chol = cholesky_2x2(forecasts.step_cov)  # [M, 12, 2, 2]
     ade = np.full(len(forecasts.truth), np.inf, dtype=np.float64)
     fde = np.full(len(forecasts.truth), np.inf, dtype=np.float64)
@@ -90,6 +103,7 @@ def best_of_n(
     for start in range(0, num_samples, group):
         count = min(group, num_samples - start)
         noise = rng.standard_normal((count, *forecasts.step_mean.shape), dtype=np.float32)
+        noise = ar1_noise(noise, step_correlation, axis=2)
         steps = np.empty_like(noise)
         steps[..., 0] = forecasts.step_mean[..., 0] + chol[..., 0, 0] * noise[..., 0]
         steps[..., 1] = (
@@ -104,6 +118,25 @@ def best_of_n(
         ade = np.minimum(ade, errors.mean(-1).min(0))
         fde = np.minimum(fde, errors[..., -1].min(0))
     return float(ade.mean()), float(fde.mean())
+
+
+def whitened_residuals(forecasts: PedestrianForecasts) -> np.ndarray:
+    """float64 [M, 12, 2] true displacements minus the means, in each step's Cholesky frame.
+
+    Standard normal and independent where the forecasts are calibrated and steps independent.
+
+    Raises:
+        ValueError: A step without a positive-definite covariance (a deterministic forecast).
+    """
+    chol = cholesky_2x2(forecasts.step_cov).astype(np.float64)
+    if not ((chol[..., 0, 0] > 0) & (chol[..., 1, 1] > 0)).all():
+        raise ValueError("whitened residuals need a positive-definite covariance at every step")
+    truth = forecasts.truth.astype(np.float64)
+    true_steps = np.diff(truth, axis=1, prepend=forecasts.last.astype(np.float64)[:, None, :])
+    offset = true_steps - forecasts.step_mean
+    first = offset[..., 0] / chol[..., 0, 0]
+    second = (offset[..., 1] - chol[..., 1, 0] * first) / chol[..., 1, 1]
+    return np.stack([first, second], axis=-1)
 
 
 def gaussian_nll(forecasts: PedestrianForecasts) -> float:
@@ -150,20 +183,36 @@ def evaluate(
     windows: WindowSet,
     num_samples: int = 20,
     seeds: Sequence[int] = DEFAULT_SEEDS,
+    step_correlation: float = 0.0,
 ) -> dict[str, Any]:
     """All metrics of ``forecaster`` on ``windows``.
+
+    Args:
+        forecaster: Any registered forecaster.
+        windows: The evaluation windows.
+        num_samples: N of best-of-N.
+        seeds: Sampling seeds (best-of-N is averaged over them).
+        step_correlation: AR(1) correlation of the samples' consecutive steps (0: independent).
 
     Returns:
         ``{"ade", "fde"}`` (best-of-N: ``{"mean", "std", "per_seed"}``), ``"ade_mean_forecast"``,
         ``"fde_mean_forecast"``, ``"nll"`` (None when deterministic), ``"num_samples"``,
-        ``"seeds"``, ``"pedestrian_windows"``, ``"windows"``.
+        ``"seeds"``, ``"pedestrian_windows"``, ``"windows"``, and ``"step_correlation"`` when
+        it is not 0.
+
+    Raises:
+        ValueError: A bad ``step_correlation`` (before any forecast is made).
     """
+    step_correlation = check_step_correlation(step_correlation)
     forecasts = collect_forecasts(forecaster, windows)
-    per_seed = [best_of_n(forecasts, num_samples, np.random.default_rng(s)) for s in seeds]
+    per_seed = [
+        best_of_n(forecasts, num_samples, np.random.default_rng(s), step_correlation) for s in seeds
+    ]
     ades = np.array([p[0] for p in per_seed])
     fdes = np.array([p[1] for p in per_seed])
     ade_mean, fde_mean = mean_errors(forecasts)
     nll = gaussian_nll(forecasts)
+    extra = {"step_correlation": step_correlation} if step_correlation != 0.0 else {}
     return {
         "ade": {"mean": float(ades.mean()), "std": float(ades.std()), "per_seed": ades.tolist()},
         "fde": {"mean": float(fdes.mean()), "std": float(fdes.std()), "per_seed": fdes.tolist()},
@@ -174,4 +223,5 @@ def evaluate(
         "seeds": list(seeds),
         "pedestrian_windows": len(forecasts.truth),
         "windows": len(windows),
+        **extra,
     }

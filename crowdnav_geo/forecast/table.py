@@ -43,8 +43,12 @@ class TableRow:
         train_overrides: :class:`~crowdnav_geo.forecast.train.TrainConfig` overrides (nested
             dicts for sub-configs), e.g. ``{"rotation_augment": True}`` or the loop variant's
             ``{"network": {"residual_cv": True}, "mean_ade_weight": 1.0}``.
-        tag: Suffix of :attr:`key` naming the overrides (required when there are overrides).
+        tag: Suffix of :attr:`key` naming the overrides (required when there are overrides
+            or ``resamples``).
         seeds: Training seeds 0 .. seeds-1 (ignored by deterministic baselines).
+        resamples: Key of a trained row whose runs this row evaluates again, drawing the
+            best-of-20 samples with step-correlated noise fitted on each run's validation
+            windows (:mod:`~crowdnav_geo.forecast.table_resample`); it trains nothing itself.
     """
 
     name: str
@@ -56,12 +60,15 @@ class TableRow:
     train_overrides: dict[str, Any] = field(default_factory=dict)
     tag: str = ""
     seeds: int = 3
+    resamples: str | None = None
 
     def __post_init__(self) -> None:
         if self.graph is None and self.forecaster is None:
             raise ConfigError(f"table row {self.name!r}: needs a graph or a baseline forecaster")
-        if self.train_overrides and not self.tag:
+        if (self.train_overrides or self.resamples) and not self.tag:
             raise ConfigError(f"table row {self.name!r}: train_overrides need a tag")
+        if self.resamples is not None and self.graph is None:
+            raise ConfigError(f"table row {self.name!r}: only a trained row can be resampled")
         if self.seeds < 1:
             raise ConfigError(f"table row {self.name!r}: seeds must be >= 1, got {self.seeds}")
 
@@ -168,7 +175,7 @@ def _loop_variant(cv_fraction: float = 1.0, **augmentation: Any) -> dict[str, An
     return {"network": _residual_network(cv_fraction), "mean_ade_weight": 1.0, **augmentation}
 
 
-ROWS: tuple[TableRow, ...] = (
+_TRAINED_ROWS: tuple[TableRow, ...] = (
     TableRow(
         "Social-STGCNN (complete, K1)",
         "complete",
@@ -378,6 +385,34 @@ ROWS: tuple[TableRow, ...] = (
 )
 
 
+def _step_correlated(source: TableRow) -> TableRow:
+    """The row that evaluates ``source``'s runs with step-correlated best-of-20 samples."""
+    return TableRow(
+        f"{source.name}, sampled with step-correlated noise (AR(1), fitted on validation)",
+        source.graph,
+        source.kernel,
+        source.kernel_on,
+        tag=f"{source.tag}-ar1" if source.tag else "ar1",
+        seeds=source.seeds,
+        resamples=source.key,
+    )
+
+
+#: Rows evaluated again with step-correlated samples: the Social-STGCNN row, the paper's best
+#: graph, our best ADE row and our best FDE row.
+STEP_CORRELATED = (
+    "complete-inverse",
+    "view-inverse",
+    "view-inverse-loop1-half-rot",
+    "complete-inverse-ade3-rot",
+)
+
+ROWS: tuple[TableRow, ...] = (
+    *_TRAINED_ROWS,
+    *(_step_correlated(row) for row in _TRAINED_ROWS if row.key in STEP_CORRELATED),
+)
+
+
 def row_by_key(key: str) -> TableRow:
     """The row whose :attr:`TableRow.key` is ``key``."""
     for row in ROWS:
@@ -402,13 +437,24 @@ def read_card(folder: Path) -> dict[str, Any] | None:
     return dict(json.loads(path.read_text()))
 
 
-def is_current(card: dict[str, Any] | None, row: TableRow, epochs: int = 250) -> bool:
-    """Whether ``card`` is a finished run of ``row`` with today's graphs and ``epochs`` epochs."""
+def is_current(
+    card: dict[str, Any] | None, row: TableRow, epochs: int = 250, folder: Path | None = None
+) -> bool:
+    """Whether ``card`` is a finished run of ``row`` with today's graphs and ``epochs`` epochs.
+
+    A resampling row's card (in ``folder``) must also name the weights its source run has now.
+    """
     if card is None:
         return False
     if not row.trained:
         return True
-    return card.get("graph_numerics") == GRAPH_NUMERICS and card.get("epochs_run") == epochs
+    if card.get("graph_numerics") != GRAPH_NUMERICS or card.get("epochs_run") != epochs:
+        return False
+    if row.resamples is not None and folder is not None:
+        from crowdnav_geo.forecast.table_resample import source_unchanged
+
+        return source_unchanged(card, folder)
+    return True
 
 
 def run_trial(
@@ -451,6 +497,12 @@ def run_trial(
     table_row = row_by_key(row)
     folder = Path(output_dir)
     command = command or shlex.join(["crowdgeo", *sys.argv[1:]])
+    if table_row.resamples is not None:
+        from crowdnav_geo.forecast.table_resample import resample_run
+
+        if seed is None:
+            raise ConfigError(f"table row {row!r} resamples trained runs: give a training seed")
+        return resample_run(table_row, split, folder, seed, epochs, root, command)
     test = split_windows(split, "test", root)
     if not table_row.trained:
         assert table_row.forecaster is not None
@@ -567,7 +619,7 @@ def pending_trials(
         folder = Path(trial.output_dir)
         row = row_by_key(trial.kwargs["row"])
         card = read_card(folder)
-        if not retrain and is_current(card, row, trial.kwargs["epochs"]):
+        if not retrain and is_current(card, row, trial.kwargs["epochs"], folder):
             continue
         if card is not None and not dry_run:
             (folder / CARD_FILE).unlink()
@@ -595,12 +647,44 @@ def run_table(
     With ``crowdnav_geo.scaleout`` installed the trials go through its ``run_trials`` (local
     processes, ``jobs`` at a time, or Ray); without it, one after the other in this process.
 
+    Rows that resample others run after every training run, and bring along the source rows'
+    missing runs (a source row not in ``rows`` is never retrained, even with ``retrain``).
+
     Returns:
         The trials that were run.
     """
-    trials = pending_trials(
-        table_trials(models_dir, rows, splits, epochs, seeds, root, command), retrain
-    )
+    missing = missing_sources(rows)  # trained only where they have no current run yet
+    trials = [
+        *pending_trials(table_trials(models_dir, missing, splits, epochs, seeds, root, command)),
+        *pending_trials(
+            table_trials(models_dir, rows, splits, epochs, seeds, root, command), retrain
+        ),
+    ]
+    first = [t for t in trials if row_by_key(t.kwargs["row"]).resamples is None]
+    then = [t for t in trials if row_by_key(t.kwargs["row"]).resamples is not None]
+    for phase in (first, then):
+        _run_trials(phase, on_done, jobs, backend, address, progress)
+    return trials
+
+
+def missing_sources(rows: Sequence[TableRow]) -> tuple[TableRow, ...]:
+    """The rows that resampling rows in ``rows`` evaluate and ``rows`` lacks (no repeats)."""
+    listed = {row.key for row in rows}
+    sources = [row_by_key(r.resamples) for r in rows if r.resamples is not None]
+    return tuple({row.key: row for row in sources if row.key not in listed}.values())
+
+
+def _run_trials(
+    trials: list[TrialSpec],
+    on_done: Callable[[TrialSpec, dict[str, Any] | None], None] | None,
+    jobs: int,
+    backend: str,
+    address: str | None,
+    progress: bool,
+) -> None:
+    """Run ``trials`` through ``crowdnav_geo.scaleout`` if installed, else one by one here."""
+    if not trials:
+        return
     try:
         from crowdnav_geo.scaleout import Trial, run_trials
     except ImportError:
@@ -608,7 +692,7 @@ def run_table(
             card = run_trial(**spec.kwargs, output_dir=spec.output_dir, progress=progress)
             if on_done is not None:
                 on_done(spec, card)
-        return trials
+        return
     by_key = {t.key: t for t in trials}
 
     def done(outcome: Any) -> None:
@@ -623,7 +707,6 @@ def run_table(
         progress=progress,
         on_done=done,
     )
-    return trials
 
 
 METRICS = ("ade", "fde", "ade_mean_forecast", "fde_mean_forecast")
@@ -644,6 +727,7 @@ def _seed_numbers(card: dict[str, Any]) -> dict[str, Any]:
         "best_epoch": card.get("best_epoch"),
         "epochs": card.get("epochs_run"),
         "train_seconds": card.get("train_seconds"),
+        "step_correlation": test.get("step_correlation", 0.0),
     }
 
 
@@ -698,8 +782,9 @@ def collect_results(
         for split in SPLITS:
             seeds: dict[str, dict[str, Any]] = {}
             for seed in row.seed_list:
-                card = read_card(run_dir(models_dir, split, row, seed))
-                if is_current(card, row, epochs):
+                folder = run_dir(models_dir, split, row, seed)
+                card = read_card(folder)
+                if is_current(card, row, epochs, folder):
                     assert card is not None
                     seeds["deterministic" if seed is None else str(seed)] = _seed_numbers(card)
             if seeds:
@@ -715,6 +800,7 @@ def collect_results(
                 "trained": row.trained,
                 "seeds_planned": len(row.seed_list) if row.trained else 0,
                 "train_overrides": row.train_overrides,
+                "resamples": row.resamples,
                 "per_split": per_split,
                 "average": averages,
                 "paper": row.paper,
@@ -780,6 +866,12 @@ def render_markdown(results: dict[str, Any]) -> str:
         "the reference row is Social-STGCNN's shipped checkpoints measured on a 2-core CPU.",
         "Kernels are computed on displacements (the reference code's behaviour) unless the row",
         f"says positions. Graphs: {results['graph_numerics']}.",
+        "Rows *sampled with step-correlated noise* evaluate the weights of the row they name:",
+        "their best-of-20 samples correlate each step's noise with the previous step's (AR(1),",
+        "the correlation fitted per run by maximum likelihood on the split's validation",
+        "windows; per-seed values in the JSON), so their mean forecast is that row's. The paper",
+        "and the reference draw every step independently: compare these rows with each other,",
+        "not with the paper's cells.",
         "Regenerate: `crowdgeo forecast table` (see the README for the full recompute).",
         "",
         "## Best-of-20, mean ± std over training seeds",
@@ -827,12 +919,15 @@ def render_markdown(results: dict[str, Any]) -> str:
         "## Mean forecast (what a planner sees), mean ± std over training seeds",
         "",
         "The forecast's mean: the cumulative sum of the predicted per-step means from the last",
-        "observed position; deterministic rows forecast only a mean.",
+        "observed position; deterministic rows forecast only a mean. Rows sampled with",
+        "step-correlated noise are left out: their mean forecast is the row they resample.",
         "",
         f"| method | {splits} | AVG | runs |",
         "|" + "---|" * (len(SPLITS) + 3),
     ]
     for row in results["rows"]:
+        if row.get("resamples"):  # the same mean forecast as the row it resamples
+            continue
         cells = " | ".join(
             _spread_cell(row["per_split"].get(s), "ade_mean_forecast", "fde_mean_forecast")
             for s in SPLITS

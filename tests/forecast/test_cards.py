@@ -1,4 +1,4 @@
-"""Every committed forecaster card has the metrics schema, and its weights load."""
+"""Every committed forecaster card has the metrics schema, and the weights it names load."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from crowdnav_geo.data.fetch import file_sha256
 from crowdnav_geo.forecast.checkpoint import read_weights
 
 REPO = Path(__file__).resolve().parents[2]
@@ -39,5 +40,10 @@ def test_card(card_path: Path) -> None:
         model, graph = read_weights(card_path.parent / card["weights"])
         assert graph.graph == card["config"]["graph"]["graph"]
         assert sum(p.numel() for p in model.parameters()) == card["parameters"] == 6254
+    elif card["kind"] == "resampled":  # another run's weights, sampled with correlated steps
+        weights = card_path.parents[1] / card["source"]["run"] / "weights.pt"
+        assert file_sha256(weights) == card["source"]["weights_sha256"]
+        rho = card["step_correlation"]["value"]
+        assert -1 <= rho <= 1 and card["metrics"]["test"]["step_correlation"] == rho
     else:
         assert card["kind"] == "baseline" and "test" in card["metrics"]

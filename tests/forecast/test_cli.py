@@ -109,3 +109,19 @@ def test_plots(data_root: Path, tmp_path: Path, capsys: pytest.CaptureFixture[st
             == 0
         )
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 10_000
+
+
+def test_evaluate_with_step_correlation(
+    data_root: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    base = ["forecast", "evaluate", "--scene", "zara1", "--seeds", "0", "--json"]
+    fitted = run_json(capsys, [*base, "--step-correlation", "fit"])
+    assert 0.3 < fitted["step_correlation"] < 0.99
+    fixed = run_json(capsys, [*base, "--step-correlation", str(fitted["step_correlation"])])
+    assert fixed["ade"] == fitted["ade"]
+    assert "step_correlation" not in run_json(capsys, base)
+    with pytest.raises(SystemExit):
+        main([*base, "--step-correlation", "1.5"])
+    assert "expected 'fit' or a number in [-1, 1]" in capsys.readouterr().err
+    code = main([*base, "--forecaster", "constant_velocity", "--step-correlation", "fit"])
+    assert code == 2 and "positive-definite covariance" in capsys.readouterr().err

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +18,7 @@ from crowdnav_geo.forecast.table import (
     TRIAL_FUNC,
     TableRow,
     collect_results,
+    missing_sources,
     pending_trials,
     render_markdown,
     row_by_key,
@@ -190,3 +192,54 @@ def test_run_table_runs_trials_through_scaleout(data_root: Path, tmp_path: Path)
     for key in ("hotel-complete-inverse-seed0", "hotel-constant_velocity"):
         assert (tmp_path / key / "card.json").is_file()
     assert run_table(tmp_path, rows, ["hotel"], epochs=1, seeds=[0], root=str(data_root)) == []
+
+
+def test_resampling_rows_mirror_their_sources() -> None:
+    resampling = [row for row in ROWS if row.resamples is not None]
+    assert {row.resamples for row in resampling} >= {"complete-inverse", "view-inverse"}
+    for row in resampling:
+        source = row_by_key(row.resamples or "")
+        assert source.resamples is None and source.trained
+        assert (row.graph, row.kernel, row.kernel_on, row.seeds) == (
+            source.graph,
+            source.kernel,
+            source.kernel_on,
+            source.seeds,
+        )
+        assert row.key == f"{source.key}-ar1" and not row.train_overrides
+    row = row_by_key("complete-inverse-ar1")
+    assert [r.key for r in missing_sources([row])] == ["complete-inverse"]
+    assert missing_sources([row, row_by_key("complete-inverse")]) == ()
+    with pytest.raises(ConfigError, match="tag"):
+        TableRow("x", "complete", resamples="complete-inverse")
+
+
+def test_resampling_run_evaluates_the_source_weights(data_root: Path, tmp_path: Path) -> None:
+    committed = Path(__file__).parents[2] / "models" / "hotel-complete-inverse-seed0"
+    source = tmp_path / committed.name
+    source.mkdir()
+    for name in ("weights.pt", "card.json"):
+        shutil.copyfile(committed / name, source / name)
+    source_card = json.loads((source / "card.json").read_text())
+    folder = tmp_path / "hotel-complete-inverse-ar1-seed0"
+    rows = [row_by_key("complete-inverse-ar1")]
+    ran = run_table(tmp_path, rows, ["hotel"], seeds=[0], retrain=True, root=str(data_root))
+    assert [t.key for t in ran] == ["hotel/complete-inverse-ar1/seed0"]  # no source retrained
+    card = json.loads((folder / "card.json").read_text())
+    assert card["kind"] == "resampled" and card["source"]["run"] == source.name
+    rho = card["step_correlation"]["value"]
+    assert 0.3 < rho < 0.99 and card["metrics"]["test"]["step_correlation"] == rho
+    assert card["step_correlation"]["log_likelihood_gain"]["val"] > 0.05  # nats per residual
+    test, before = card["metrics"]["test"], source_card["metrics"]["test"]
+    assert test["ade_mean_forecast"] == pytest.approx(before["ade_mean_forecast"], rel=1e-6)
+    assert test["ade"]["mean"] != pytest.approx(before["ade"]["mean"], rel=1e-3)
+    assert card["best_val_loss"] == source_card["best_val_loss"]
+    trials = table_trials(tmp_path, rows, ["hotel"], seeds=[0])
+    assert pending_trials(trials, dry_run=True) == []
+    results = collect_results(tmp_path, rows)["rows"][0]["per_split"]["hotel"]
+    assert results["seeds"]["0"]["step_correlation"] == rho
+    card["source"]["weights_sha256"] = "0" * 64  # the source was retrained since
+    atomic_write_json(folder / "card.json", card)
+    assert [t.key for t in pending_trials(trials, dry_run=True)] == [trials[0].key]
+    with pytest.raises(ConfigError, match="run `crowdgeo forecast table --rows complete-inverse`"):
+        run_trial("complete-inverse-ar1", "hotel", str(tmp_path / "x"), 1, root=str(data_root))
