@@ -4,7 +4,8 @@
 each a :class:`~crowdnav_geo.envs.vector_env.BatchedForecastVectorEnv` with its own forecaster (one
 forward pass per step for its share). This process steps the first share itself and one worker
 process steps each of the others, so worlds and forecasts of different shares run on different
-cores (see :mod:`crowdnav_geo.envs.share_link` for why, and for the polling of a waiting process).
+cores (see :mod:`crowdnav_geo.envs.share_link` for why, for the polling of a waiting process, and
+for the autoresets each share runs early, while it would otherwise wait).
 Sub-env ``i`` is seeded ``seed + i`` exactly as in a single ``BatchedForecastVectorEnv``, so both
 give the same trajectories.
 """
@@ -41,7 +42,13 @@ def _answer(envs: BatchedForecastVectorEnv, command: str, payload: Any) -> Any:
 
 def _worker(connection: Connection, num_envs: int, spin_s: float, kwargs: dict[str, Any]) -> None:
     """A worker process: serve a share of ``num_envs`` sub-envs (see ``share_link.serve``)."""
-    serve(connection, lambda: BatchedForecastVectorEnv(num_envs, **kwargs), _answer, spin_s)
+    serve(
+        connection,
+        lambda: BatchedForecastVectorEnv(num_envs, **kwargs),
+        _answer,
+        spin_s,
+        idle=BatchedForecastVectorEnv.prefetch_resets,
+    )
 
 
 def _concat_infos(infos: list[dict[str, Any]], sizes: list[int]) -> dict[str, Any]:
@@ -130,6 +137,7 @@ class ProcessBatchedVectorEnv(VectorEnv[Any, Any, Any]):
             local_share=local_share,
             spin_s=spin_s,
             name=type(self).__name__,
+            idle=BatchedForecastVectorEnv.prefetch_resets,
         )
 
     def reset(

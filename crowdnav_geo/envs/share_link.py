@@ -8,6 +8,9 @@ Two choices make worker processes pay off on a small machine:
   1-3 ms to wake on a virtual machine (measured on the project's 2-core VM), more than a 20-human
   share of 8 sub-envs spends on a step's forecasts. Polling for up to ``spin_s`` keeps it awake
   between steps; past that it blocks, so an idle vector env does not keep a core busy.
+- **A waiting process first does the work it can do early** (``idle``): a worker right after
+  its reply, the parent once its own share has answered and a worker's reply is not there yet.
+  The batched vector env runs its next step's autoresets there.
 """
 
 from __future__ import annotations
@@ -136,12 +139,15 @@ def serve(
     answer: Callable[[Any, str, Any], Any],
     spin_s: float,
     hello: Callable[[Any], Any] = lambda share: None,
+    idle: Callable[[Any], None] | None = None,
 ) -> None:
     """A worker process's loop: build its share, then answer commands until ``close``.
 
     Sends ``("ok", hello(share))`` once built (or the build's error, then returns), and then one
     ``("ok", answer(share, command, payload))`` or ``("error", exception)`` per command: a failed
     command leaves the worker serving, as an in-process vector env stays usable after one.
+    ``idle(share)``, if given, runs after each reply, before the wait for the next command (it
+    must keep its own errors for the next command).
     """
     import torch
 
@@ -164,6 +170,8 @@ def serve(
             except Exception as error:
                 reply = ("error", portable(error))
             connection.send(reply)
+            if idle is not None:
+                idle(share)
     except (EOFError, KeyboardInterrupt):  # the parent went away
         pass
     finally:
@@ -185,6 +193,9 @@ class SharePool:
         local_share: Step share 0 in this process.
         spin_s: Polling window [s] of waiting processes (None: :func:`default_spin`).
         name: The vector env's class name, for error messages.
+        idle: ``idle(share)`` does a share's early work (see the module docstring): share 0's
+            while :meth:`gather` would wait for a worker, the workers' after each reply (pass
+            it to :func:`serve` too). It must keep its own errors for the next command.
 
     Raises:
         ValueError: A bad ``spin_s``.
@@ -203,9 +214,11 @@ class SharePool:
         local_share: bool,
         spin_s: float | None,
         name: str,
+        idle: Callable[[Any], None] | None = None,
     ) -> None:
         self.spin_s = check_spin(spin_s, len(sizes) + (0 if local_share else 1))
         self.name = name
+        self._local_idle = functools.partial(idle, first) if idle and local_share else None
         self.links: list[Link] = []
         self.processes: list[Any] = []
         if local_share:
@@ -248,9 +261,14 @@ class SharePool:
         """
         indices = range(len(self.links)) if shares is None else shares
         results, failures = [], []
+        idle = self._local_idle if shares is None else None  # share 0 answers first
         for w in indices:
+            link = self.links[w]
             try:
-                status, payload = receive(self.links[w], self.spin_s)
+                if idle is not None and w > 0 and not link.poll():
+                    idle()  # share 0's early work while this worker still computes
+                    idle = None
+                status, payload = receive(link, self.spin_s)
             except (EOFError, ConnectionResetError) as error:
                 raise RuntimeError(f"{self.name} worker for share {w} died") from error
             if status != "ok":

@@ -7,7 +7,9 @@ what makes 16 GNN forecasts cost little more than one.
 
 Autoreset follows Gymnasium 1.x's default ``NEXT_STEP`` mode: the step after a sub-env's episode
 ended resets it and returns its first observation with reward 0 and ``terminated = truncated =
-False``.
+False``. :meth:`BatchedForecastVectorEnv.prefetch_resets` may run those resets early, while the
+process would otherwise wait (the shares of a multi-process vector env); the step then returns
+exactly what it would have computed itself.
 """
 
 from __future__ import annotations
@@ -64,6 +66,9 @@ class BatchedForecastVectorEnv(VectorEnv[Any, Any, Any]):
         self.action_space = batch_space(first.action_space, num_envs)
         self.render_mode = None
         self._autoreset = np.zeros(num_envs, dtype=bool)
+        # sub-env -> (first observation, reset info, its RNG state before that reset)
+        self._prefetched: dict[int, tuple[dict[str, np.ndarray], dict[str, Any], Any]] = {}
+        self._prefetch_error: Exception | None = None
         self._keys = list(first.observation_space.keys())  # type: ignore[attr-defined]
 
     # ------------------------------------------------------------------ API
@@ -75,6 +80,7 @@ class BatchedForecastVectorEnv(VectorEnv[Any, Any, Any]):
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """Reset every sub-env; an int ``seed`` seeds sub-env i with ``seed + i``."""
         seeds = expand_seeds(seed, self.num_envs)
+        self._discard_prefetched()
         for env, env_seed in zip(self.envs, seeds, strict=True):
             gym.Env.reset(env, seed=env_seed)
             if options and "config" in options:
@@ -97,11 +103,15 @@ class BatchedForecastVectorEnv(VectorEnv[Any, Any, Any]):
                 (checked before any sub-env moves, so a bad batch changes nothing).
         """
         actions = checked_actions(actions, self.num_envs)
+        if self._prefetch_error is not None:
+            error, self._prefetch_error = self._prefetch_error, None
+            raise error
         stepped, resetting = [], []
         for i, env in enumerate(self.envs):
             if self._autoreset[i]:
-                env._begin_episode()
-                resetting.append(i)
+                if i not in self._prefetched:
+                    env._begin_episode()
+                    resetting.append(i)
             else:
                 env._advance(actions[i])
                 if env._forecast_due:
@@ -113,7 +123,10 @@ class BatchedForecastVectorEnv(VectorEnv[Any, Any, Any]):
         observations = []
         env_infos = []
         for i, env in enumerate(self.envs):
-            if self._autoreset[i]:
+            if i in self._prefetched:
+                obs, info, _ = self._prefetched.pop(i)
+                observations.append(obs)
+            elif self._autoreset[i]:
                 observations.append(env._observe())
                 info = env._reset_info()
             else:
@@ -124,6 +137,36 @@ class BatchedForecastVectorEnv(VectorEnv[Any, Any, Any]):
         self._autoreset = terminated | truncated
         infos = batch_infos(env_infos, self._add_info)
         return self._stack(observations), rewards, terminated, truncated, infos
+
+    def prefetch_resets(self) -> None:
+        """Run now the autoresets that the next :meth:`step` would run first.
+
+        The sub-envs whose episode ended on the last step begin their next episode and are
+        forecast together (one batch); :meth:`step` then returns their first observations and
+        infos as it would have computed them (the compiled forecaster gives every scene the same
+        result in any batch). A :meth:`reset` in between discards them and puts each sub-env's
+        random generator back. An error is kept and raised by the next :meth:`step`.
+        """
+        pending = [i for i in np.flatnonzero(self._autoreset).tolist() if i not in self._prefetched]
+        if not pending or self._prefetch_error is not None:
+            return
+        states = {i: self.envs[i].np_random.bit_generator.state for i in pending}  # fresh dicts
+        try:
+            for i in pending:
+                self.envs[i]._begin_episode()
+            self._forecast(pending)
+            for i in pending:
+                env = self.envs[i]
+                self._prefetched[i] = (env._observe(), env._reset_info(), states[i])
+        except Exception as error:
+            self._prefetch_error = error
+
+    def _discard_prefetched(self) -> None:
+        """Forget prefetched resets, restoring each sub-env's random generator."""
+        for i, (_, _, state) in self._prefetched.items():
+            self.envs[i].np_random.bit_generator.state = state
+        self._prefetched.clear()
+        self._prefetch_error = None
 
     def close_extras(self, **kwargs: Any) -> None:
         """Close every sub-env."""

@@ -80,3 +80,37 @@ def test_a_bad_action_batch_moves_no_sub_env():
 def test_non_numeric_actions_pass_the_batch_check_unchanged():
     actions = [{"v": 1}, {"v": 2}]
     assert checked_actions(actions, 2) is actions
+
+
+def test_serve_runs_the_idle_work_after_each_reply():
+    """A worker replies first, then does its early work, in that order, every command."""
+    import threading
+
+    from crowdnav_geo.envs.share_link import serve
+
+    events: list[str] = []
+
+    class Share:
+        def close(self) -> None:
+            events.append("closed")
+
+    parent, child = mp.Pipe()
+
+    def answer(share: Share, command: str, payload: int) -> int:
+        events.append(f"answer {payload}")
+        return payload * 2
+
+    worker = threading.Thread(
+        target=serve,
+        args=(child, Share, answer, 0.0),
+        kwargs={"idle": lambda s: events.append("idle")},
+    )
+    worker.start()
+    assert parent.recv() == ("ok", None)  # built
+    for k in (1, 2):
+        parent.send(("step", k))
+        assert parent.recv() == ("ok", 2 * k)
+    parent.send(("close", None))
+    assert parent.recv() == ("ok", None)
+    worker.join(timeout=5)
+    assert events == ["answer 1", "idle", "answer 2", "idle", "closed"]

@@ -59,12 +59,14 @@ def test_batched_forecasts_equal_one_env_at_a_time():
 
 
 @pytest.mark.parametrize(
-    ("local_share", "share_sizes"), [(True, None), (False, None), (True, [1, 2])]
+    ("local_share", "share_sizes", "forecaster"),
+    [(True, None, "constant_velocity"), (False, None, "constant_velocity"), (True, [1, 2], "gnn")],
 )
-def test_process_vector_env_matches_the_in_process_one(local_share, share_sizes):
+def test_process_vector_env_matches_the_in_process_one(local_share, share_sizes, forecaster):
+    """Equal to the last bit, with every share running its autoresets early (prefetched)."""
     from crowdnav_geo.envs.process_vector_env import ProcessBatchedVectorEnv
 
-    config = {**CONFIG, "forecast": {"name": "constant_velocity"}}
+    config = {**CONFIG, "forecast": {"name": forecaster}}
     local = BatchedForecastVectorEnv(3, config=config)
     remote = ProcessBatchedVectorEnv(
         3, num_workers=2, config=config, local_share=local_share, share_sizes=share_sizes
@@ -154,3 +156,77 @@ def test_process_vector_env_names_a_dead_worker():
             remote.step(actions(0, 2))
     finally:
         remote.close()  # closing after a death does not hang or raise
+
+
+def _run_prefetching(vec, prefetch, steps=24):
+    """Observations, rewards and infos of ``steps`` steps, prefetching autoresets if asked."""
+    out = [vec.reset(seed=5)]
+    for step in range(steps):
+        out.append(vec.step(actions(step, vec.num_envs)))
+        if prefetch:
+            vec.prefetch_resets()
+    return out
+
+
+def _assert_same(a, b):
+    assert type(a) is type(b)
+    if isinstance(a, dict):
+        assert list(a) == list(b)
+        for key in a:
+            _assert_same(a[key], b[key])
+    elif isinstance(a, (tuple, list)):
+        assert len(a) == len(b)
+        for x, y in zip(a, b, strict=True):
+            _assert_same(x, y)
+    elif isinstance(a, np.ndarray):
+        np.testing.assert_array_equal(a, b)
+    else:
+        assert a == b
+
+
+def test_prefetched_autoresets_give_the_same_steps():
+    """Resets run early (gnn forecasts of the resetting sub-envs alone) change nothing."""
+    plain = BatchedForecastVectorEnv(3, config=CONFIG)
+    early = BatchedForecastVectorEnv(3, config=CONFIG)
+    a, b = _run_prefetching(plain, False), _run_prefetching(early, True)
+    assert any(step[2].any() or step[3].any() for step in a[1:])  # episodes did end
+    _assert_same(a, b)
+    plain.close()
+    early.close()
+
+
+def test_reset_after_a_prefetch_restores_the_random_generators():
+    plain = BatchedForecastVectorEnv(2, config=CONFIG)
+    early = BatchedForecastVectorEnv(2, config=CONFIG)
+    for vec in (plain, early):
+        vec.reset(seed=1)
+        step = 0
+        while not vec._autoreset.any():
+            vec.step(actions(step, 2))
+            step += 1
+    early.prefetch_resets()
+    assert early._prefetched
+    _assert_same(plain.reset(), early.reset())  # no seed: each generator goes on as before
+    assert not early._prefetched
+    _assert_same(plain.step(actions(0, 2)), early.step(actions(0, 2)))
+    plain.close()
+    early.close()
+
+
+def test_a_failed_prefetch_raises_at_the_next_step(monkeypatch):
+    vec = BatchedForecastVectorEnv(2, config=CONFIG)
+    vec.reset(seed=1)
+    step = 0
+    while not vec._autoreset.any():
+        vec.step(actions(step, 2))
+        step += 1
+    ended = int(np.flatnonzero(vec._autoreset)[0])
+
+    def fail():
+        raise RuntimeError("scene cannot be spawned")
+
+    monkeypatch.setattr(vec.envs[ended], "_begin_episode", fail)
+    vec.prefetch_resets()  # keeps the error
+    with pytest.raises(RuntimeError, match="scene cannot be spawned"):
+        vec.step(actions(0, 2))
+    vec.close()
