@@ -7,9 +7,10 @@ every step, random actions in [-1, 1], autoresets inside the timing), 1 torch th
 2. **two shares side by side**: two such processes started together, each stepping on its own
    (what 2 cores give with no coordination: the ceiling of any 2-share vector env);
 3. **two shares in lockstep**: ``ProcessBatchedVectorEnv(16, 2)``'s design (this process steps
-   share 0, a worker process share 1, every step waits for both), with each share's step timed
-   where it runs, so the table splits the step into the shares' work, the wait for the slower one
-   and the messages.
+   share 0, a worker process share 1, every step waits for both, and the worker runs its next
+   step's autoresets right after its reply), with each share's step timed where it runs, so the
+   table splits the step into the shares' work, the wait for the slower one and the messages. The
+   worker's early resets are not inside its step time.
 
 Cases alternate over ``--repeats`` rounds (medians reported). Run: ``python
 benchmarks/vector_share_scaling.py`` (about three minutes); writes
@@ -90,7 +91,13 @@ def _timed_answer(envs: BatchedForecastVectorEnv, command: str, payload: Any) ->
 
 
 def _lockstep_worker(connection: Any, size: int, spin_s: float, seed: int) -> None:
-    serve(connection, lambda: BatchedForecastVectorEnv(size, config=CONFIG), _timed_answer, spin_s)
+    serve(
+        connection,
+        lambda: BatchedForecastVectorEnv(size, config=CONFIG),
+        _timed_answer,
+        spin_s,
+        idle=BatchedForecastVectorEnv.prefetch_resets,
+    )
 
 
 def lockstep(steps: int, seed: int) -> dict[str, float]:
@@ -186,8 +193,9 @@ def main() -> None:
         f"# Two cores and the 16 x 20-human vector env\n\n`{command}` on {platform.machine()}, "
         f"{args.repeats} alternating rounds of {args.steps} steps per case; `uptime` load at the "
         f"end: {load}. A lockstep step waits for the slower share of each step, whose mean "
-        "exceeds either share's own (resets fall on one share at a time); the whole step adds "
-        "the messages.\n\n"
+        "exceeds either share's own (a share's steps differ in cost); the whole step adds the "
+        "messages. The worker runs its next step's autoresets right after its reply, outside its "
+        "step time.\n\n"
         f"{table}\n"
     )
     atomic_write_text(out / "vector_share_scaling.md", text)

@@ -5,7 +5,7 @@ each a :class:`~crowdnav_geo.envs.vector_env.BatchedForecastVectorEnv` with its 
 forward pass per step for its share). This process steps the first share itself and one worker
 process steps each of the others, so worlds and forecasts of different shares run on different
 cores (see :mod:`crowdnav_geo.envs.share_link` for why, for the polling of a waiting process, and
-for the autoresets each share runs early, while it would otherwise wait).
+for the autoresets a worker runs right after its reply).
 Sub-env ``i`` is seeded ``seed + i`` exactly as in a single ``BatchedForecastVectorEnv``, so both
 give the same trajectories.
 """
@@ -137,7 +137,6 @@ class ProcessBatchedVectorEnv(VectorEnv[Any, Any, Any]):
             local_share=local_share,
             spin_s=spin_s,
             name=type(self).__name__,
-            idle=BatchedForecastVectorEnv.prefetch_resets,
         )
 
     def reset(

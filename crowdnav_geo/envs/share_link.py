@@ -8,9 +8,13 @@ Two choices make worker processes pay off on a small machine:
   1-3 ms to wake on a virtual machine (measured on the project's 2-core VM), more than a 20-human
   share of 8 sub-envs spends on a step's forecasts. Polling for up to ``spin_s`` keeps it awake
   between steps; past that it blocks, so an idle vector env does not keep a core busy.
-- **A waiting process first does the work it can do early** (``idle``): a worker right after
-  its reply, the parent once its own share has answered and a worker's reply is not there yet.
-  The batched vector env runs its next step's autoresets there.
+- **A worker does the work it can do early right after its reply** (``idle`` of :func:`serve`),
+  while the parent concatenates the shares' results and runs its policy: the batched vector env
+  runs its next step's autoresets there. The parent does not: a 20-human reset costs several
+  times what the parent usually waits for a worker, so its own share resets in the step. Measured
+  on the 2-core VM, 16 x 20 humans, paired against resetting in the step: the worker's early
+  resets 1.055x (plain stepping) and 1.07x (2 ms of policy per step); the parent's as well 1.00x
+  and 1.04x in the same runs.
 """
 
 from __future__ import annotations
@@ -193,9 +197,6 @@ class SharePool:
         local_share: Step share 0 in this process.
         spin_s: Polling window [s] of waiting processes (None: :func:`default_spin`).
         name: The vector env's class name, for error messages.
-        idle: ``idle(share)`` does a share's early work (see the module docstring): share 0's
-            while :meth:`gather` would wait for a worker, the workers' after each reply (pass
-            it to :func:`serve` too). It must keep its own errors for the next command.
 
     Raises:
         ValueError: A bad ``spin_s``.
@@ -214,11 +215,9 @@ class SharePool:
         local_share: bool,
         spin_s: float | None,
         name: str,
-        idle: Callable[[Any], None] | None = None,
     ) -> None:
         self.spin_s = check_spin(spin_s, len(sizes) + (0 if local_share else 1))
         self.name = name
-        self._local_idle = functools.partial(idle, first) if idle and local_share else None
         self.links: list[Link] = []
         self.processes: list[Any] = []
         if local_share:
@@ -261,14 +260,9 @@ class SharePool:
         """
         indices = range(len(self.links)) if shares is None else shares
         results, failures = [], []
-        idle = self._local_idle if shares is None else None  # share 0 answers first
         for w in indices:
-            link = self.links[w]
             try:
-                if idle is not None and w > 0 and not link.poll():
-                    idle()  # share 0's early work while this worker still computes
-                    idle = None
-                status, payload = receive(link, self.spin_s)
+                status, payload = receive(self.links[w], self.spin_s)
             except (EOFError, ConnectionResetError) as error:
                 raise RuntimeError(f"{self.name} worker for share {w} died") from error
             if status != "ok":
