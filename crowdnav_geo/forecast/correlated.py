@@ -3,8 +3,9 @@
 A probabilistic forecaster predicts one bivariate Gaussian per future step's displacement and
 says nothing about how the steps' deviations co-vary. Drawing every step independently (the
 reference's sampler) makes a sample's deviation from the mean a random walk. People who walk
-faster than forecast, or turn, keep doing so: the whitened residuals of consecutive steps of the
-project's trained networks correlate by about 0.7-0.86 on the ETH/UCY validation windows.
+faster than forecast, or turn, keep doing so: on the ETH/UCY validation windows, the AR(1)
+maximum-likelihood correlation of the whitened residuals of the project's trained networks is
+0.56-0.87 (one run of 100: 0.31).
 
 An AR(1) draw keeps every step's Gaussian exactly as predicted and correlates the standard-normal
 noise of consecutive steps by ``rho``. :func:`fit_step_correlation` picks ``rho`` by maximum
