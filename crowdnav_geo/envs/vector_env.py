@@ -143,12 +143,13 @@ class BatchedForecastVectorEnv(VectorEnv[Any, Any, Any]):
 
         The sub-envs whose episode ended on the last step begin their next episode and are
         forecast together (one batch); :meth:`step` then returns their first observations and
-        infos as it would have computed them (the compiled forecaster gives every scene the same
-        result in any batch). A :meth:`reset` in between discards them and puts each sub-env's
-        random generator back. An error is kept and raised by the next :meth:`step`.
+        infos as it would have computed them. It does nothing where a smaller batch could round
+        differently (see :meth:`_prefetch_is_exact`). A :meth:`reset` in between discards them
+        and puts each sub-env's random generator back. An error is kept and raised by the next
+        :meth:`step`.
         """
         pending = [i for i in np.flatnonzero(self._autoreset).tolist() if i not in self._prefetched]
-        if not pending or self._prefetch_error is not None:
+        if not pending or self._prefetch_error is not None or not self._prefetch_is_exact():
             return
         states = {i: self.envs[i].np_random.bit_generator.state for i in pending}  # fresh dicts
         try:
@@ -160,6 +161,24 @@ class BatchedForecastVectorEnv(VectorEnv[Any, Any, Any]):
                 self._prefetched[i] = (env._observe(), env._reset_info(), states[i])
         except Exception as error:
             self._prefetch_error = error
+
+    def _prefetch_is_exact(self) -> bool:
+        """Whether forecasting a few sub-envs gives each exactly what the whole batch would.
+
+        The compiled GNN network computes every scene on its own, but above its slot limit (or
+        without numba) the torch network runs, whose batched convolutions may round by batch
+        shape; a replayed scene's pedestrian count, and so the batch's width, changes between
+        episodes. Envs without a library forecaster and the numpy baselines forecast per scene.
+        """
+        for env in self.envs:
+            uses_compiled = getattr(env._forecaster, "uses_compiled_network", None)
+            if uses_compiled is None:
+                continue
+            if env.config.scenario.startswith("replay"):
+                return False
+            if not uses_compiled(self.num_envs * env._state_or_fail().num_humans):
+                return False
+        return True
 
     def _discard_prefetched(self) -> None:
         """Forget prefetched resets, restoring each sub-env's random generator."""

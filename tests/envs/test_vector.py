@@ -230,3 +230,22 @@ def test_a_failed_prefetch_raises_at_the_next_step(monkeypatch):
     with pytest.raises(RuntimeError, match="scene cannot be spawned"):
         vec.step(actions(0, 2))
     vec.close()
+
+
+def test_no_prefetch_where_a_smaller_batch_could_round_otherwise(monkeypatch):
+    """Above the compiled network's slot limit the torch network runs: resets stay in the step."""
+    from crowdnav_geo.forecast.gnn_forecaster import GNNForecaster
+
+    vec = BatchedForecastVectorEnv(2, config=CONFIG)
+    vec.reset(seed=1)
+    step = 0
+    while not vec._autoreset.any():
+        vec.step(actions(step, 2))
+        step += 1
+    monkeypatch.setattr(GNNForecaster, "compiled_max_slots", 0)
+    vec.prefetch_resets()
+    assert not vec._prefetched
+    monkeypatch.undo()
+    vec.prefetch_resets()
+    assert vec._prefetched
+    vec.close()
