@@ -168,6 +168,16 @@ def _run_prefetching(vec, prefetch, steps=24):
     return out
 
 
+def _until_an_episode_ends(vec):
+    """Reset ``vec`` with seed 1 and step it until a sub-env's episode has ended."""
+    vec.reset(seed=1)
+    step = 0
+    while not vec._autoreset.any():
+        vec.step(actions(step, vec.num_envs))
+        step += 1
+    return vec
+
+
 def _assert_same(a, b):
     assert type(a) is type(b)
     if isinstance(a, dict):
@@ -199,11 +209,7 @@ def test_reset_after_a_prefetch_restores_the_random_generators():
     plain = BatchedForecastVectorEnv(2, config=CONFIG)
     early = BatchedForecastVectorEnv(2, config=CONFIG)
     for vec in (plain, early):
-        vec.reset(seed=1)
-        step = 0
-        while not vec._autoreset.any():
-            vec.step(actions(step, 2))
-            step += 1
+        _until_an_episode_ends(vec)
     early.prefetch_resets()
     assert early._prefetched
     _assert_same(plain.reset(), early.reset())  # no seed: each generator goes on as before
@@ -214,12 +220,7 @@ def test_reset_after_a_prefetch_restores_the_random_generators():
 
 
 def test_a_failed_prefetch_raises_at_the_next_step(monkeypatch):
-    vec = BatchedForecastVectorEnv(2, config=CONFIG)
-    vec.reset(seed=1)
-    step = 0
-    while not vec._autoreset.any():
-        vec.step(actions(step, 2))
-        step += 1
+    vec = _until_an_episode_ends(BatchedForecastVectorEnv(2, config=CONFIG))
     ended = int(np.flatnonzero(vec._autoreset)[0])
 
     def fail():
@@ -236,12 +237,7 @@ def test_no_prefetch_where_a_smaller_batch_could_round_otherwise(monkeypatch):
     """Above the compiled network's slot limit the torch network runs: resets stay in the step."""
     from crowdnav_geo.forecast.gnn_forecaster import GNNForecaster
 
-    vec = BatchedForecastVectorEnv(2, config=CONFIG)
-    vec.reset(seed=1)
-    step = 0
-    while not vec._autoreset.any():
-        vec.step(actions(step, 2))
-        step += 1
+    vec = _until_an_episode_ends(BatchedForecastVectorEnv(2, config=CONFIG))
     monkeypatch.setattr(GNNForecaster, "compiled_max_slots", 0)
     vec.prefetch_resets()
     assert not vec._prefetched
