@@ -44,6 +44,8 @@ def batch_infos(infos: Sequence[dict[str, Any]], add_info: AddInfo) -> dict[str,
 
 def _batch(infos: Sequence[dict[str, Any]], num_envs: int) -> dict[str, Any] | None:
     """The fast path, or None where it might not match Gymnasium exactly."""
+    first = list(infos[0]) if len(infos) == num_envs else None
+    uniform = first is not None and all(list(info) == first for info in infos)  # every step
     keys: dict[str, None] = {}  # insertion-ordered union: Gymnasium's key order
     for info in infos:
         keys.update(dict.fromkeys(info))
@@ -51,8 +53,12 @@ def _batch(infos: Sequence[dict[str, Any]], num_envs: int) -> dict[str, Any] | N
     for key in keys:
         if key == "final_obs" or key.startswith("_"):
             return None
-        rows = [i for i, info in enumerate(infos) if key in info]
-        values = [infos[i][key] for i in rows]
+        rows: list[int] | slice
+        if uniform:
+            rows, values = ALL, [info[key] for info in infos]
+        else:
+            rows = [i for i, info in enumerate(infos) if key in info]
+            values = [infos[i][key] for i in rows]
         nested = [isinstance(v, dict) for v in values]
         if any(nested):
             if not all(nested):
@@ -69,19 +75,27 @@ def _batch(infos: Sequence[dict[str, Any]], num_envs: int) -> dict[str, Any] | N
     return out
 
 
-def _column(values: list[Any], rows: list[int], num_envs: int) -> np.ndarray:
+#: ``rows`` of :func:`_column` when every sub-env has the key.
+ALL = slice(None)
+
+
+def _column(values: list[Any], rows: list[int] | slice, num_envs: int) -> np.ndarray:
     """One key's array ``[num_envs, ...]``, typed by its first value as Gymnasium types it."""
     first = values[0]
     kind = type(first)
     if kind in _SCALAR_TYPES or issubclass(kind, np.number):
-        array = np.zeros(num_envs, dtype=kind)
-        if all(type(v) is kind for v in values):
-            array[rows] = values  # one cast of the same-typed values
+        if all(type(v) is kind for v in values):  # one cast of the same-typed values
+            if rows is ALL:
+                return np.array(values, dtype=kind)
+            array = np.zeros(num_envs, dtype=kind)
+            array[rows] = values
             return array
+        array = np.zeros(num_envs, dtype=kind)
     elif isinstance(first, np.ndarray):
         array = np.zeros((num_envs, *first.shape), dtype=first.dtype)
     else:
         array = np.full(num_envs, fill_value=None, dtype=object)
-    for row, value in zip(rows, values, strict=True):
+    indices = range(num_envs) if isinstance(rows, slice) else rows
+    for row, value in zip(indices, values, strict=True):
         array[row] = value
     return array

@@ -53,6 +53,25 @@ def test_mixed_and_missing_keys_match_gymnasium():
     assert_same(batch_infos(infos, None), gymnasium_fold(_Four(), infos))  # type: ignore[arg-type]
 
 
+def test_same_keys_in_every_info_match_gymnasium():
+    """The common case (every sub-env, same keys, same order) with every kind of value."""
+    infos = [
+        {
+            "f": 0.5 * k,
+            "mixed": [1, 2.5, 3, True][k],  # typed by sub-env 0's int, as Gymnasium types it
+            "n": k,
+            "flag": k % 2 == 0,
+            "f32": np.float32(k),
+            "b": np.bool_(k > 1),
+            "s": "abcd"[k],
+            "v": np.full(3, float(k)),
+            "d": {"p": float(k), "q": {"r": k}},
+        }
+        for k in range(4)
+    ]
+    assert_same(batch_infos(infos, None), gymnasium_fold(_Four(), infos))  # type: ignore[arg-type]
+
+
 def test_unusual_infos_fall_back_to_gymnasium():
     infos = [{"_private": 1}, {"x": {"nested": 1}}, {"x": 3}, {"final_obs": {"a": 1}}]
     fold = gymnasium_fold(_Four(), infos)
