@@ -47,7 +47,7 @@ def _batch(infos: Sequence[dict[str, Any]], num_envs: int) -> dict[str, Any] | N
     first = list(infos[0]) if len(infos) == num_envs else None
     uniform = first is not None and all(list(info) == first for info in infos)  # every step
     keys: dict[str, None] = {}  # insertion-ordered union: Gymnasium's key order
-    for info in infos:
+    for info in infos[:1] if uniform else infos:
         keys.update(dict.fromkeys(info))
     out: dict[str, Any] = {}
     for key in keys:

@@ -205,6 +205,24 @@ def evaluate(
     """
     step_correlation = check_step_correlation(step_correlation)
     forecasts = collect_forecasts(forecaster, windows)
+    return {
+        **evaluate_forecasts(forecasts, num_samples, seeds, step_correlation),
+        "windows": len(windows),
+    }
+
+
+def evaluate_forecasts(
+    forecasts: PedestrianForecasts,
+    num_samples: int = 20,
+    seeds: Sequence[int] = DEFAULT_SEEDS,
+    step_correlation: float = 0.0,
+) -> dict[str, Any]:
+    """:func:`evaluate`'s metrics of forecasts already collected (all but ``"windows"``).
+
+    Raises:
+        ValueError: A bad ``step_correlation``.
+    """
+    step_correlation = check_step_correlation(step_correlation)
     per_seed = [
         best_of_n(forecasts, num_samples, np.random.default_rng(s), step_correlation) for s in seeds
     ]
@@ -222,6 +240,5 @@ def evaluate(
         "num_samples": num_samples,
         "seeds": list(seeds),
         "pedestrian_windows": len(forecasts.truth),
-        "windows": len(windows),
         **extra,
     }

@@ -68,7 +68,11 @@ def resample_run(
     from crowdnav_geo.forecast.base import make_forecaster
     from crowdnav_geo.forecast.correlated import fit_step_correlation
     from crowdnav_geo.forecast.datasets import split_windows
-    from crowdnav_geo.forecast.evaluate import collect_forecasts, evaluate, whitened_residuals
+    from crowdnav_geo.forecast.evaluate import (
+        collect_forecasts,
+        evaluate_forecasts,
+        whitened_residuals,
+    )
     from crowdnav_geo.forecast.graphs import GRAPH_NUMERICS
     from crowdnav_geo.forecast.table import is_current, read_card, row_by_key
 
@@ -90,8 +94,12 @@ def resample_run(
     )
     rho = fit_step_correlation(validation)
     test_windows = split_windows(split, "test", root)
-    metrics = evaluate(forecaster, test_windows, step_correlation=rho)
-    test = whitened_residuals(collect_forecasts(forecaster, test_windows))
+    test_forecasts = collect_forecasts(forecaster, test_windows)  # once, for both uses
+    metrics = {
+        **evaluate_forecasts(test_forecasts, step_correlation=rho),
+        "windows": len(test_windows),
+    }
+    test = whitened_residuals(test_forecasts)
     card: dict[str, Any] = {
         "schema": 1,
         "kind": "resampled",
