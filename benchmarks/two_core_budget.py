@@ -18,8 +18,10 @@ the repetition with the median total):
    no messages and no contention between the cores:
 
    - a vector env of two shares: twice one share's rate alone;
-   - SB3's collection loop, which runs the policy while every share waits, then steps the shares
-     in parallel: ``n / (policy time + env time / 2)`` per vector step;
+   - PPO collection: all of its CPU (the env's steps and the rest) spread over both cores,
+     ``2 / (policy time + env time)`` per env step. (SB3's loop runs the policy while the shares
+     wait; only a share in this process smaller than the worker's lets the worker's steps overlap
+     the policy. With equal shares the bound is ``1 / (policy time + env time / 2)``, also given.)
 
    each beside the rate measured: ``ProcessBatchedVectorEnv`` of 2 shares of ``--share``, and PPO
    collection on ``BatchedForecastSubprocVecEnv`` with 2 shares (this process stepping one).
@@ -206,18 +208,20 @@ def report(results: dict[str, Any], command: str) -> str:
         "",
         "A ceiling grants perfect parallelism: no waiting, no messages, no contention between "
         "the cores. A target above its ceiling cannot be met by spreading the work better, only "
-        "by making each env step cheaper: the last column gives the critical-path CPU per env "
-        "step (one core's share of the work) now and what the target needs.",
+        "by making each env step cheaper. The last columns give the share of its ceiling that "
+        "was measured, and the CPU per env step on one core (half of all the work) now and what "
+        "the target needs.",
         "",
         "| work | measured on 2 cores, env-steps/s | ceiling on 2 cores | target | "
-        "ceiling >= target | us per env step: now / needed |",
-        "|---|---|---|---|---|---|",
+        "ceiling >= target | measured / ceiling | us per env step and core: now / needed |",
+        "|---|---|---|---|---|---|---|",
     ]
     for row in results["rows"]:
         verdict = "yes" if row["ceiling"] >= row["target"] else "**no**"
         lines.append(
             f"| {row['work']} | {row['measured']:,.0f} | {row['ceiling']:,.0f} "
             f"({row['ceiling_is']}) | >= {row['target']:,} | {verdict} | "
+            f"{row['measured'] / row['ceiling']:.0%} | "
             f"{1e6 / row['ceiling']:.0f} / {1e6 / row['target']:.0f} |"
         )
     return "\n".join(lines) + "\n"
@@ -252,7 +256,8 @@ def main() -> None:
             closable.close()
     split, policy = _median_row(splits), _median_row(policies)
     n = args.ppo_envs
-    ppo_ceiling = 1e6 / (policy["policy and SB3"] + policy["env"] / 2)
+    ppo_ceiling = 2e6 / (policy["policy and SB3"] + policy["env"])
+    equal_shares = 1e6 / (policy["policy and SB3"] + policy["env"] / 2)
     rows = [
         {
             "work": f"vector env, {2 * args.share} x 20 humans, gnn (ProcessBatchedVectorEnv)",
@@ -265,7 +270,8 @@ def main() -> None:
             "work": f"PPO collection, {n} x 20 humans, gnn (BatchedForecastSubprocVecEnv)",
             "measured": statistics.median(ppo_rates),
             "ceiling": ppo_ceiling,
-            "ceiling_is": "policy serial, env steps split over both cores",
+            "ceiling_is": "all its CPU over both cores; with the policy serial and equal "
+            f"shares {equal_shares:,.0f}",
             "target": PPO_TARGET,
         },
     ]
