@@ -42,9 +42,10 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
-import numpy as np
 import torch
 from _machine import uptime_load
+from env_step_breakdown import timed
+from env_step_speed import Case, vector_case
 from policy_collect_speed import Collector
 
 import crowdnav_geo
@@ -109,59 +110,35 @@ class PhaseClock:
                 restore()
 
 
-def _actions(num_envs: int) -> np.ndarray:
-    return np.random.default_rng(0).uniform(-1, 1, (100, num_envs, 2)).astype(np.float32)
+def vector_rate(case: Case, steps: int) -> float:
+    """Env steps/s of a vector case over ``steps`` vector steps (autoresets included)."""
+    seconds, env_steps, _, _ = case(steps)
+    return env_steps / seconds
 
 
-def vector_rate(envs: Any, steps: int, offset: int) -> float:
-    """Env steps/s of ``steps`` vector steps (autoresets included), after 10 untimed ones."""
-    actions = _actions(envs.num_envs)
-    for i in range(10):
-        envs.step(actions[(offset + i) % 100])
-    start = time.perf_counter()
-    for i in range(steps):
-        envs.step(actions[(offset + i) % 100])
-    return steps * envs.num_envs / (time.perf_counter() - start)
-
-
-def phase_split(envs: BatchedForecastVectorEnv, steps: int) -> dict[str, float]:
+def phase_split(case: Case, steps: int) -> dict[str, float]:
     """Microseconds per env step in each phase (and ``total``) over ``steps`` vector steps."""
     clock = PhaseClock()
-    actions = _actions(envs.num_envs)
     with clock.installed():
-        start = time.perf_counter()
-        for i in range(steps):
-            envs.step(actions[i % 100])
-        total = time.perf_counter() - start
-    env_steps = steps * envs.num_envs
+        total, env_steps, _, _ = case(steps)
     split = {phase: 1e6 * clock.seconds[phase] / env_steps for phase in PHASES[:3]}
     split[PHASES[3]] = 1e6 * (total - sum(clock.seconds.values())) / env_steps
     split["total"] = 1e6 * total / env_steps
     return split
 
 
-class TimedStepWait:
-    """Wraps a SB3 vec env's ``step_wait`` to add up its seconds."""
-
-    def __init__(self, venv: Any) -> None:
-        self.seconds = 0.0
-        original = venv.step_wait
-
-        def step_wait() -> Any:
-            start = time.perf_counter()
-            result = original()
-            self.seconds += time.perf_counter() - start
-            return result
-
-        venv.step_wait = step_wait
-
-
-def policy_split(collector: Collector, timer: TimedStepWait, rollouts: int) -> dict[str, float]:
+def policy_split(collector: Collector, rollouts: int) -> dict[str, float]:
     """Microseconds per env step of the env's ``step_wait`` and of the rest of collection."""
-    timer.seconds = 0.0
-    rate = collector.rate(rollouts)
+    venv = collector.venv
+    bucket = {"env": 0.0}
+    original = venv.step_wait
+    venv.step_wait = timed(original, bucket, "env")
+    try:
+        rate = collector.rate(rollouts)
+    finally:
+        venv.step_wait = original
     per_step = 1e6 / rate
-    env = 1e6 * timer.seconds / (rollouts * collector.n_steps * collector.venv.num_envs)
+    env = 1e6 * bucket["env"] / (rollouts * collector.n_steps * venv.num_envs)
     return {"env": env, "policy and SB3": per_step - env, "total": per_step}
 
 
@@ -233,23 +210,22 @@ def main() -> None:
     command = command_line("benchmarks/two_core_budget.py")
     torch.set_num_threads(1)
     share = BatchedForecastVectorEnv(args.share, config=CONFIG)
-    share.reset(seed=0)
     vector = ProcessBatchedVectorEnv(2 * args.share, num_workers=2, config=CONFIG)
-    vector.reset(seed=0)
+    share_case, vector_env_case = vector_case(share), vector_case(vector)  # (they reset)
+    share_case(10), vector_env_case(10)  # warm-up
     single = BatchedForecastDummyVecEnv(args.ppo_envs, config=CONFIG)
     single.seed(0)
-    timer = TimedStepWait(single)
     collector = Collector(single, n_steps=128)
     two_shares = BatchedForecastSubprocVecEnv(args.ppo_envs, 2, config=CONFIG)
     two_shares.seed(0)
     ppo = Collector(two_shares, n_steps=128)
     alone, splits, policies, vector_rates, ppo_rates = [], [], [], [], []
     try:
-        for rep in range(args.repetitions):
-            alone.append(vector_rate(share, args.steps, 7 * rep))
-            splits.append(phase_split(share, args.steps))
-            vector_rates.append(vector_rate(vector, args.steps, 7 * rep))
-            policies.append(policy_split(collector, timer, args.rollouts))
+        for _ in range(args.repetitions):
+            alone.append(vector_rate(share_case, args.steps))
+            splits.append(phase_split(share_case, args.steps))
+            vector_rates.append(vector_rate(vector_env_case, args.steps))
+            policies.append(policy_split(collector, args.rollouts))
             ppo_rates.append(ppo.rate(args.rollouts))
     finally:
         for closable in (share, vector, single, two_shares):
